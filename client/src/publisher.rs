@@ -1,0 +1,172 @@
+//! Publishers: send a sample, then notify the same-named event service.
+
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+
+use crate::clock::monotonic_ns;
+use crate::error::ClientError;
+use crate::services::Topic;
+use crate::wire::{AlignStatus, AttitudeSample, ImuSample};
+use crate::{create_node, DEFAULT_NODE_NAME};
+
+/// A publisher and the notifier that wakes event-mode subscribers.
+struct Sender<T: Topic> {
+    service: String,
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl<T: Topic> Sender<T> {
+    fn open(node: &Node<ipc::Service>, prefix: &str) -> Result<Self, ClientError> {
+        let service = T::open_or_create(node, prefix)?;
+        let publisher = service
+            .samples
+            .publisher_builder()
+            .create()
+            .map_err(|source| ClientError::CreatePublisher {
+                service: service.name.clone(),
+                source,
+            })?;
+        let notifier = service
+            .events
+            .notifier_builder()
+            .create()
+            .map_err(|source| ClientError::CreateNotifier {
+                service: service.name.clone(),
+                source,
+            })?;
+        Ok(Self {
+            service: service.name,
+            publisher,
+            notifier,
+        })
+    }
+
+    fn send(&self, sample: T) -> Result<(), ClientError> {
+        self.publisher
+            .send_copy(sample)
+            .map_err(|source| ClientError::Send {
+                service: self.service.clone(),
+                source,
+            })?;
+        Ok(())
+    }
+
+    fn notify(&self) -> Result<(), ClientError> {
+        self.notifier
+            .notify()
+            .map_err(|source| ClientError::Notify {
+                service: self.service.clone(),
+                source,
+            })?;
+        Ok(())
+    }
+}
+
+/// Publishes [`ImuSample`]s on `P/imu` (used by the sensor driver and `sensor-replay`).
+pub struct ImuPublisher {
+    sender: Sender<ImuSample>,
+}
+
+impl ImuPublisher {
+    /// Opens `P/imu` on a new node named [`DEFAULT_NODE_NAME`].
+    pub fn open(prefix: &str) -> Result<Self, ClientError> {
+        Self::open_with_node(&create_node(DEFAULT_NODE_NAME)?, prefix)
+    }
+
+    /// Opens `P/imu` on the caller's node.
+    pub fn open_with_node(node: &Node<ipc::Service>, prefix: &str) -> Result<Self, ClientError> {
+        Ok(Self {
+            sender: Sender::open(node, prefix)?,
+        })
+    }
+
+    /// Stamps `send_ns` with [`monotonic_ns`], sends the sample and notifies.
+    pub fn publish(&self, mut sample: ImuSample) -> Result<(), ClientError> {
+        sample.send_ns = monotonic_ns();
+        self.publish_raw(sample)
+    }
+
+    /// Sends the sample exactly as given (`send_ns` included) and notifies; for replaying
+    /// recorded streams and for tests.
+    pub fn publish_raw(&self, sample: ImuSample) -> Result<(), ClientError> {
+        self.sender.send(sample)?;
+        self.sender.notify()
+    }
+
+    /// The service name, e.g. `sins-align/imu`.
+    pub fn service_name(&self) -> &str {
+        &self.sender.service
+    }
+}
+
+/// Publishes [`AttitudeSample`]s on `P/attitude` (used by `alignd`, the only publisher).
+pub struct AttitudePublisher {
+    sender: Sender<AttitudeSample>,
+    next_seq: u64,
+}
+
+impl AttitudePublisher {
+    /// Opens `P/attitude` on a new node named [`DEFAULT_NODE_NAME`].
+    pub fn open(prefix: &str) -> Result<Self, ClientError> {
+        Self::open_with_node(&create_node(DEFAULT_NODE_NAME)?, prefix)
+    }
+
+    /// Opens `P/attitude` on the caller's node.
+    pub fn open_with_node(node: &Node<ipc::Service>, prefix: &str) -> Result<Self, ClientError> {
+        Ok(Self {
+            sender: Sender::open(node, prefix)?,
+            next_seq: 0,
+        })
+    }
+
+    /// Stamps `seq` (0 for this publisher's first sample, then +1 per sample sent), sends the
+    /// sample and notifies. Returns the stamped `seq`. A sample that could not be sent does not
+    /// use up a sequence number, so gaps subscribers see are transport losses only. A
+    /// [`ClientError::Notify`] means the sample was sent (and numbered) but event-mode
+    /// subscribers may see it only at their next wake-up.
+    pub fn publish(&mut self, mut sample: AttitudeSample) -> Result<u64, ClientError> {
+        let seq = self.next_seq;
+        sample.seq = seq;
+        self.sender.send(sample)?;
+        self.next_seq += 1;
+        self.sender.notify()?;
+        Ok(seq)
+    }
+
+    /// The service name, e.g. `sins-align/attitude`.
+    pub fn service_name(&self) -> &str {
+        &self.sender.service
+    }
+}
+
+/// Publishes [`AlignStatus`] on `P/status` (used by `alignd`, about once per second).
+pub struct StatusPublisher {
+    sender: Sender<AlignStatus>,
+}
+
+impl StatusPublisher {
+    /// Opens `P/status` on a new node named [`DEFAULT_NODE_NAME`].
+    pub fn open(prefix: &str) -> Result<Self, ClientError> {
+        Self::open_with_node(&create_node(DEFAULT_NODE_NAME)?, prefix)
+    }
+
+    /// Opens `P/status` on the caller's node.
+    pub fn open_with_node(node: &Node<ipc::Service>, prefix: &str) -> Result<Self, ClientError> {
+        Ok(Self {
+            sender: Sender::open(node, prefix)?,
+        })
+    }
+
+    /// Sends the status and notifies.
+    pub fn publish(&self, status: AlignStatus) -> Result<(), ClientError> {
+        self.sender.send(status)?;
+        self.sender.notify()
+    }
+
+    /// The service name, e.g. `sins-align/status`.
+    pub fn service_name(&self) -> &str {
+        &self.sender.service
+    }
+}

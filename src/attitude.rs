@@ -1,0 +1,151 @@
+//! Euler angles, direction cosine matrices and quaternions in the PSINS convention (alignment-math.md §1.2).
+//!
+//! Navigation frame ENU, body frame Right-Forward-Up, `att = [pitch θ, roll γ, yaw ψ]` (rad), rotated
+//! yaw, pitch, roll: C_b^n = Rz(ψ) Rx(θ) Ry(γ). Yaw is positive counter-clockwise (north toward west);
+//! the compass heading is (−ψ) mod 360°. Quaternions are scalar-first Hamilton (nalgebra's convention).
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+
+/// Euler angles [pitch, roll, yaw], rad.
+pub type Euler = Vector3<f64>;
+
+/// C_b^n from [pitch, roll, yaw] (PSINS `a2mat`).
+pub fn euler_to_dcm(att: &Euler) -> Matrix3<f64> {
+    let (sp, cp) = att[0].sin_cos();
+    let (sr, cr) = att[1].sin_cos();
+    let (sy, cy) = att[2].sin_cos();
+    Matrix3::new(
+        cr * cy - sp * sr * sy,
+        -cp * sy,
+        sr * cy + sp * cr * sy,
+        cr * sy + sp * sr * cy,
+        cp * cy,
+        sr * sy - sp * cr * cy,
+        -cp * sr,
+        sp,
+        cp * cr,
+    )
+}
+
+/// [pitch, roll, yaw] from C_b^n (PSINS `m2att`); pitch is clamped at ±90°.
+pub fn dcm_to_euler(c: &Matrix3<f64>) -> Euler {
+    let pitch = c[(2, 1)].clamp(-1.0, 1.0).asin();
+    if c[(2, 1)].abs() <= 0.999_999 {
+        Vector3::new(
+            pitch,
+            (-c[(2, 0)]).atan2(c[(2, 2)]),
+            (-c[(0, 1)]).atan2(c[(1, 1)]),
+        )
+    } else {
+        // Gimbal lock: roll and yaw are not separable; PSINS sets roll from the first row.
+        Vector3::new(pitch, c[(0, 2)].atan2(c[(0, 0)]), 0.0)
+    }
+}
+
+/// q_b^n from [pitch, roll, yaw].
+pub fn euler_to_quat(att: &Euler) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(euler_to_dcm(att)))
+}
+
+/// [pitch, roll, yaw] from q_b^n.
+pub fn quat_to_euler(q: &UnitQuaternion<f64>) -> Euler {
+    dcm_to_euler(q.to_rotation_matrix().matrix())
+}
+
+/// Unit quaternion from a DCM that is orthonormal to rounding.
+pub fn dcm_to_quat(c: &Matrix3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*c))
+}
+
+/// Compass heading (clockwise from north) from yaw, both rad; result in [0, 2π).
+pub fn heading(yaw: f64) -> f64 {
+    let h = (-yaw).rem_euclid(std::f64::consts::TAU);
+    if h >= std::f64::consts::TAU {
+        0.0
+    } else {
+        h
+    }
+}
+
+/// Wraps an angle difference into (−π, π], rad.
+pub fn wrap_pi(a: f64) -> f64 {
+    let w = a.rem_euclid(std::f64::consts::TAU);
+    if w > std::f64::consts::PI {
+        w - std::f64::consts::TAU
+    } else {
+        w
+    }
+}
+
+/// Euler-angle error of an estimate against truth, [pitch, roll, yaw] differences wrapped to ±π, rad.
+pub fn euler_error(estimate: &Matrix3<f64>, truth: &Matrix3<f64>) -> Euler {
+    let d = dcm_to_euler(estimate) - dcm_to_euler(truth);
+    Vector3::new(wrap_pi(d[0]), wrap_pi(d[1]), wrap_pi(d[2]))
+}
+
+/// Misalignment φ (rad, in n) of an estimate, C_b^{n'} = (I − φ×) C_b^n, to first order in |φ|:
+/// the axial vector of the antisymmetric part of C_b^n (C_b^{n'})ᵀ = I + φ×.
+pub fn misalignment(estimate: &Matrix3<f64>, truth: &Matrix3<f64>) -> Vector3<f64> {
+    let m = truth * estimate.transpose();
+    Vector3::new(
+        m[(2, 1)] - m[(1, 2)],
+        m[(0, 2)] - m[(2, 0)],
+        m[(1, 0)] - m[(0, 1)],
+    ) / 2.0
+}
+
+/// Skew-symmetric cross-product matrix [v×].
+pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v[2], v[1], v[2], 0.0, -v[0], -v[1], v[0], 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::earth::DEG;
+
+    #[test]
+    fn dcm_matches_elementary_rotations() {
+        let att = Vector3::new(10.0 * DEG, -20.0 * DEG, 30.0 * DEG);
+        let rz = Rotation3::from_axis_angle(&Vector3::z_axis(), att[2]);
+        let rx = Rotation3::from_axis_angle(&Vector3::x_axis(), att[0]);
+        let ry = Rotation3::from_axis_angle(&Vector3::y_axis(), att[1]);
+        let c = (rz * rx * ry).into_inner();
+        assert!((euler_to_dcm(&att) - c).norm() < 1e-15);
+    }
+
+    #[test]
+    fn euler_round_trips_through_dcm_and_quaternion() {
+        for &(p, r, y) in &[
+            (1.0, -2.0, 30.0),
+            (-45.0, 170.0, -179.0),
+            (89.0, 5.0, 90.0),
+            (0.0, 0.0, 0.0),
+            (-60.0, -120.0, 135.0),
+        ] {
+            let att = Vector3::new(p * DEG, r * DEG, y * DEG);
+            let back = dcm_to_euler(&euler_to_dcm(&att));
+            assert!((back - att).norm() < 1e-12, "{att:?} -> {back:?}");
+            let back = quat_to_euler(&euler_to_quat(&att));
+            assert!((back - att).norm() < 1e-12, "{att:?} -> {back:?}");
+        }
+    }
+
+    #[test]
+    fn yaw_is_counter_clockwise_and_heading_clockwise() {
+        // Yaw 30°: the forward axis points north-west, so its east component is negative.
+        let c = euler_to_dcm(&Vector3::new(0.0, 0.0, 30.0 * DEG));
+        assert!(c[(0, 1)] < 0.0);
+        assert!((heading(30.0 * DEG) - 330.0 * DEG).abs() < 1e-12);
+        assert!((heading(-90.0 * DEG) - 90.0 * DEG).abs() < 1e-12);
+        assert_eq!(heading(0.0), 0.0);
+    }
+
+    #[test]
+    fn misalignment_recovers_a_small_rotation() {
+        let truth = euler_to_dcm(&Vector3::new(1.0 * DEG, -2.0 * DEG, 30.0 * DEG));
+        let phi = Vector3::new(1e-4, -2e-4, 3e-4);
+        let est = (Matrix3::identity() - skew(&phi)) * truth;
+        assert!((misalignment(&est, &truth) - phi).norm() < 1e-6);
+    }
+}

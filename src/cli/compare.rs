@@ -1,0 +1,197 @@
+//! `sins-align compare`: Monte-Carlo table like the seed paper's Tab. 4, beside the theoretical limit.
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use sins_align::earth::{Earth, ARCSEC};
+use sins_align::evaluation::{evaluate_run, RunErrors, Stats};
+use sins_align::limit::limit;
+use sins_align::sim::{Scenario, Simulator};
+use sins_align::{MethodOptions, METHODS};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario name.
+    #[arg(long)]
+    scenario: String,
+    /// Number of Monte-Carlo runs (noise seeds seed, seed+1, …).
+    #[arg(long, default_value_t = 50)]
+    runs: u64,
+    /// Length of each run, s (default: the scenario's 600 s).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// First noise seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Comma-separated methods (default: all).
+    #[arg(long, value_delimiter = ',')]
+    methods: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Draw RMS error versus time per method to this SVG file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+/// The table's epochs, s.
+const CHECKPOINTS: [f64; 4] = [60.0, 120.0, 300.0, 600.0];
+/// Interval of the plotted curves, s.
+const PLOT_STEP_S: f64 = 0.5;
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let mut scenario = Scenario::by_name(&a.scenario)?;
+    if let Some(d) = a.duration {
+        scenario.duration_s = d;
+    }
+    anyhow::ensure!(a.runs > 0, "--runs must be at least 1");
+    let methods: Vec<&str> = if a.methods.is_empty() {
+        METHODS.to_vec()
+    } else {
+        a.methods.iter().map(String::as_str).collect()
+    };
+    let opts = MethodOptions {
+        latitude: scenario.latitude_deg.to_radians(),
+        height: scenario.height_m,
+        tn: scenario.duration_s.max(1.0),
+        ..MethodOptions::default()
+    };
+    let mut times: Vec<f64> = (1..=(scenario.duration_s / PLOT_STEP_S).floor() as u64)
+        .map(|k| k as f64 * PLOT_STEP_S)
+        .collect();
+    let checkpoints: Vec<f64> = CHECKPOINTS
+        .iter()
+        .copied()
+        .filter(|&t| t <= scenario.duration_s)
+        .collect();
+    for &c in &checkpoints {
+        if !times.iter().any(|&t| (t - c).abs() < 1e-9) {
+            times.push(c);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+
+    let bar = ProgressBar::new(a.runs);
+    bar.set_style(ProgressStyle::with_template(
+        "{msg} [{bar:40}] {pos}/{len} runs, eta {eta}",
+    )?);
+    bar.set_message(format!("compare {}", scenario.name));
+    let next_seed = AtomicU64::new(0);
+    let results: Mutex<Vec<(u64, RunErrors)>> = Mutex::new(Vec::new());
+    let threads = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    std::thread::scope(|s| -> anyhow::Result<()> {
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                s.spawn(|| -> anyhow::Result<()> {
+                    loop {
+                        let r = next_seed.fetch_add(1, Ordering::Relaxed);
+                        if r >= a.runs {
+                            return Ok(());
+                        }
+                        let errs = evaluate_run(&scenario, a.seed + r, &methods, &opts, &times)?;
+                        results
+                            .lock()
+                            .expect("no worker panics while holding the lock")
+                            .push((r, errs));
+                        bar.inc(1);
+                    }
+                })
+            })
+            .collect();
+        for w in workers {
+            w.join()
+                .map_err(|_| anyhow::anyhow!("a worker panicked"))??;
+        }
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    let mut results = results.into_inner().expect("workers have finished");
+    results.sort_by_key(|r| r.0);
+    let runs: Vec<RunErrors> = results.into_iter().map(|r| r.1).collect();
+
+    let earth = Earth::new(opts.latitude, opts.height);
+    let errors = scenario.errors.to_si();
+    let sim = Simulator::new(&scenario, a.seed)?;
+    let att0 = sim.truth(0.0);
+    let stats = |m: usize, ti: usize, angle: usize| {
+        Stats::of(
+            runs.iter()
+                .filter_map(|r| r[m][ti].map(|e| e[angle] / ARCSEC)),
+        )
+    };
+
+    println!(
+        "## compare --scenario {} --runs {} --duration {} (seeds {}..={}), errors in arcsec (estimate - truth)\n",
+        scenario.name,
+        a.runs,
+        scenario.duration_s,
+        a.seed,
+        a.seed + a.runs - 1
+    );
+    println!("| t (s) | method | pitch mean | pitch std | roll mean | roll std | yaw mean | yaw std | pitch RMS/limit | roll RMS/limit | yaw RMS | yaw limit_rms | yaw ratio |");
+    println!("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for &c in &checkpoints {
+        let ti = times
+            .iter()
+            .position(|&t| (t - c).abs() < 1e-9)
+            .context("checkpoint missing")?;
+        let lim = limit(&earth, &errors, &att0, &sim.truth(c), c);
+        let (lb, lf, lr) = (lim.bias / ARCSEC, lim.floor / ARCSEC, lim.rms / ARCSEC);
+        println!(
+            "| {c:.0} | *limit* | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | | {:.1} | 1.00 |",
+            lb[0], lf[0], lb[1], lf[1], lb[2], lf[2], lr[0], lr[1], lr[2]
+        );
+        for (m, name) in methods.iter().enumerate() {
+            let s = [stats(m, ti, 0), stats(m, ti, 1), stats(m, ti, 2)];
+            if s[2].n == 0 {
+                println!("| {c:.0} | {name} | no estimate |");
+                continue;
+            }
+            println!(
+                "| {c:.0} | {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.1} | {:.1} | {:.2} |",
+                s[0].mean,
+                s[0].std,
+                s[1].mean,
+                s[1].std,
+                s[2].mean,
+                s[2].std,
+                s[0].rms / lr[0],
+                s[1].rms / lr[1],
+                s[2].rms,
+                lr[2],
+                s[2].rms / lr[2]
+            );
+        }
+    }
+    if let Some(path) = &a.plot {
+        let curves: Vec<(String, super::plot::Points)> = methods
+            .iter()
+            .enumerate()
+            .map(|(m, name)| {
+                let pts = (0..times.len())
+                    .filter_map(|ti| {
+                        let s = [stats(m, ti, 0), stats(m, ti, 1), stats(m, ti, 2)];
+                        (s[2].n > 0).then(|| (times[ti], [s[0].rms, s[1].rms, s[2].rms]))
+                    })
+                    .collect();
+                (name.to_string(), pts)
+            })
+            .collect();
+        let limit_curve: super::plot::Points = times
+            .iter()
+            .filter(|&&t| t >= opts.start_s)
+            .map(|&t| {
+                let l = limit(&earth, &errors, &att0, &sim.truth(t), t).rms / ARCSEC;
+                (t, [l[0], l[1], l[2]])
+            })
+            .collect();
+        super::plot::draw(path, &scenario.name, &curves, &limit_curve)?;
+        println!("\nplot: {}", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,96 @@
+//! Monte-Carlo evaluation against simulated truth: the errors of several methods on one seeded run,
+//! sampled at given alignment times. Pure: the caller decides how runs are scheduled.
+
+use crate::attitude::{euler_error, euler_to_dcm, Euler};
+use crate::methods::{build, Aligner, MethodError, MethodOptions};
+use crate::sim::{Scenario, ScenarioError, Simulator};
+
+/// Error building or running an evaluation.
+#[derive(Debug, thiserror::Error)]
+pub enum EvaluationError {
+    /// Bad scenario.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// Bad method.
+    #[error(transparent)]
+    Method(#[from] MethodError),
+    /// A simulated sample was rejected (a simulator defect).
+    #[error("sample rejected: {0}")]
+    Sample(#[from] crate::imu::SampleError),
+}
+
+/// Euler errors [pitch, roll, yaw] (estimate − truth, rad) of each method at each requested time;
+/// `None` where a method had no estimate yet. Indexed `[method][time]`.
+pub type RunErrors = Vec<Vec<Option<Euler>>>;
+
+/// Runs `scenario` with noise `seed` through every method in `methods`, recording errors at `times`
+/// (seconds since t0, ascending; each is taken at the first sample at or after it).
+pub fn evaluate_run(
+    scenario: &Scenario,
+    seed: u64,
+    methods: &[&str],
+    opts: &MethodOptions,
+    times: &[f64],
+) -> Result<RunErrors, EvaluationError> {
+    let mut sim = Simulator::new(scenario, seed)?;
+    let mut aligners: Vec<_> = methods
+        .iter()
+        .map(|m| build(m, opts))
+        .collect::<Result<_, _>>()?;
+    let mut out = vec![vec![None; times.len()]; methods.len()];
+    let mut next = 0;
+    let half_ts = 0.5 / scenario.rate_hz;
+    while next < times.len() {
+        let Some(sample) = sim.next() else { break };
+        for a in aligners.iter_mut() {
+            a.push(&sample)?;
+        }
+        while next < times.len() && sample.t + half_ts >= times[next] {
+            for (m, a) in aligners.iter().enumerate() {
+                out[m][next] = a.estimate().map(|e| {
+                    let truth = euler_to_dcm(&sim.truth(e.t));
+                    euler_error(&e.c_b_to_n, &truth)
+                });
+            }
+            next += 1;
+        }
+    }
+    Ok(out)
+}
+
+/// Mean, standard deviation and RMS of a set of values.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Stats {
+    /// Mean.
+    pub mean: f64,
+    /// Sample standard deviation (n − 1).
+    pub std: f64,
+    /// Root mean square.
+    pub rms: f64,
+    /// Number of values.
+    pub n: usize,
+}
+
+impl Stats {
+    /// Statistics of `values` (all zero when empty).
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Stats {
+        let v: Vec<f64> = values.into_iter().collect();
+        let n = v.len();
+        if n == 0 {
+            return Stats::default();
+        }
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let var = if n > 1 {
+            v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64
+        } else {
+            0.0
+        };
+        let rms = (v.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt();
+        Stats {
+            mean,
+            std: var.sqrt(),
+            rms,
+            n,
+        }
+    }
+}

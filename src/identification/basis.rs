@@ -1,0 +1,238 @@
+//! The parameter models z_i(t) = H(t)·X_i and how each rebuilds the dual vector (§5.1–5.3).
+//!
+//! Every regressor is normalised by its value at the time constant T_n (τ = t/T_n for the power basis,
+//! each trigonometric column divided by its value at T_n) so that the parameters are of the size of the
+//! measurement at T_n and the filters stay well conditioned (§5.1, "Conditioning").
+
+use crate::earth::{one_minus_cos, one_minus_cos_minus_half_sq, x_minus_sin, Earth, OMEGA_IE};
+use nalgebra::Vector3;
+
+use super::FirstVector;
+
+/// Largest number of parameters per axis.
+pub const MAX_PARAMS: usize = 5;
+
+/// Which b0 integral an axis measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Domain {
+    /// z_i = V_i^{b0}, m/s.
+    Velocity,
+    /// z_i = P_i^{b0}, m.
+    Position,
+}
+
+/// A per-axis parameter model.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "basis")]
+pub enum Model {
+    /// V^{b0} = B·[τ, τ², τ³], τ = t/T_n (eq. 13–14): the seed paper's model, truncated at t³.
+    PolyVelocity {
+        /// Normalising time T_n, s.
+        tn: f64,
+    },
+    /// V^{b0} = x1(sin ωt − ωt) + x2(1 − cos ωt) + x3 ωt + x4 (eq. 15): exact on a moored base,
+    /// x4 absorbing the initial sway velocity.
+    TrigVelocity {
+        /// Normalising time T_n, s.
+        tn: f64,
+    },
+    /// P^{b0} = x1(1 − cos ωt − (ωt)²/2) + x2(ωt − sin ωt) + x3(ωt)²/2 + x4 ωt + x5 (eq. 16): the position
+    /// domain, where a bounded sway displacement weighs against a lever growing as t³.
+    TrigPosition {
+        /// Normalising time T_n, s.
+        tn: f64,
+    },
+}
+
+/// Reconstructed dual vector: references r_k in i0 and weights w_k with observation o_k = X·w_k in b0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pairs {
+    /// First reference vector, i0.
+    pub r1: Vector3<f64>,
+    /// Weights giving the first observation from the parameter matrix.
+    pub w1: [f64; MAX_PARAMS],
+    /// Second reference vector, i0.
+    pub r2: Vector3<f64>,
+    /// Weights giving the second observation.
+    pub w2: [f64; MAX_PARAMS],
+}
+
+impl Model {
+    /// Parameters per axis.
+    pub fn n(&self) -> usize {
+        match self {
+            Model::PolyVelocity { .. } => 3,
+            Model::TrigVelocity { .. } => 4,
+            Model::TrigPosition { .. } => 5,
+        }
+    }
+
+    /// The measured integral.
+    pub fn domain(&self) -> Domain {
+        match self {
+            Model::PolyVelocity { .. } | Model::TrigVelocity { .. } => Domain::Velocity,
+            Model::TrigPosition { .. } => Domain::Position,
+        }
+    }
+
+    /// Size of the measurement at T_n on Earth (g·T_n in velocity, g·T_n²/2 in position), for P0.
+    pub fn scale(&self, earth: &Earth) -> f64 {
+        match *self {
+            Model::PolyVelocity { tn } | Model::TrigVelocity { tn } => earth.g * tn,
+            Model::TrigPosition { tn } => earth.g * tn * tn / 2.0,
+        }
+    }
+
+    /// Diffuse prior 1σ per parameter: a hundred times the measurement scale for the Earth terms,
+    /// and 10 m/s (10 m) for the sway offsets.
+    pub fn p0_sigma(&self, earth: &Earth) -> [f64; MAX_PARAMS] {
+        let big = 100.0 * self.scale(earth);
+        match *self {
+            Model::PolyVelocity { .. } => [big, big, big, 0.0, 0.0],
+            Model::TrigVelocity { .. } => [big, big, big, 10.0, 0.0],
+            Model::TrigPosition { tn } => [big, big, big, 10.0 * tn, 10.0],
+        }
+    }
+
+    /// Regressor H(t), t since t0 in s.
+    pub fn regressor(&self, t: f64) -> [f64; MAX_PARAMS] {
+        match *self {
+            Model::PolyVelocity { tn } => {
+                let tau = t / tn;
+                [tau, tau * tau, tau * tau * tau, 0.0, 0.0]
+            }
+            Model::TrigVelocity { tn } => {
+                let (g, s) = (trig_velocity(OMEGA_IE * t), trig_velocity(OMEGA_IE * tn));
+                [g[0] / s[0], g[1] / s[1], g[2] / s[2], 1.0, 0.0]
+            }
+            Model::TrigPosition { tn } => {
+                let (g, s) = (trig_position(OMEGA_IE * t), trig_position(OMEGA_IE * tn));
+                [g[0] / s[0], g[1] / s[1], g[2] / s[2], g[3] / s[3], 1.0]
+            }
+        }
+    }
+
+    /// Weights of the reconstructed apparent velocity V̂^{b0}(t) = X·w (direction only: the sway offset
+    /// terms are left out, and a common positive factor may be dropped).
+    fn velocity_weights(&self, t: f64) -> [f64; MAX_PARAMS] {
+        match *self {
+            Model::PolyVelocity { .. } => self.regressor(t),
+            Model::TrigVelocity { tn } => {
+                let (g, s) = (trig_velocity(OMEGA_IE * t), trig_velocity(OMEGA_IE * tn));
+                [g[0] / s[0], g[1] / s[1], g[2] / s[2], 0.0, 0.0]
+            }
+            Model::TrigPosition { tn } => {
+                // V̂ = dP̂/dt; d/dx of the position columns are the velocity columns (sin x − x, 1 − cos x, x).
+                let (g, s) = (trig_velocity(OMEGA_IE * t), trig_position(OMEGA_IE * tn));
+                [g[0] / s[0], g[1] / s[1], g[2] / s[2], 0.0, 0.0]
+            }
+        }
+    }
+
+    /// Weights of the t → 0 direction of V̂ (eq. 18): the column that multiplies t to first order.
+    fn initial_weights(&self) -> [f64; MAX_PARAMS] {
+        match self {
+            Model::PolyVelocity { .. } => [1.0, 0.0, 0.0, 0.0, 0.0],
+            Model::TrigVelocity { .. } | Model::TrigPosition { .. } => [0.0, 0.0, 1.0, 0.0, 0.0],
+        }
+    }
+
+    /// Weights of the modelled specific force f̂^{b0}(t) = dV̂/dt (direction only).
+    fn force_weights(&self, t: f64) -> [f64; MAX_PARAMS] {
+        match *self {
+            Model::PolyVelocity { tn } => {
+                let tau = t / tn;
+                [1.0, 2.0 * tau, 3.0 * tau * tau, 0.0, 0.0]
+            }
+            Model::TrigVelocity { tn } => {
+                let (x, s) = (OMEGA_IE * t, trig_velocity(OMEGA_IE * tn));
+                [(x.cos() - 1.0) / s[0], x.sin() / s[1], 1.0 / s[2], 0.0, 0.0]
+            }
+            Model::TrigPosition { tn } => {
+                let (x, s) = (OMEGA_IE * t, trig_position(OMEGA_IE * tn));
+                [(x.cos() - 1.0) / s[0], x.sin() / s[1], 1.0 / s[2], 0.0, 0.0]
+            }
+        }
+    }
+
+    /// The reconstructed pairs at t2 (eq. 17), with the first vector at t2/2, at t0 (eq. 18) or the
+    /// modelled specific force at t2.
+    pub fn pairs(&self, earth: &Earth, t2: f64, first: FirstVector) -> Pairs {
+        let (r1, w1) = match first {
+            FirstVector::Half => (earth.v_i0(t2 / 2.0), self.velocity_weights(t2 / 2.0)),
+            FirstVector::Initial => (earth.f_i0(0.0), self.initial_weights()),
+            FirstVector::Current => (earth.f_i0(t2), self.force_weights(t2)),
+        };
+        Pairs {
+            r1,
+            w1,
+            r2: earth.v_i0(t2),
+            w2: self.velocity_weights(t2),
+        }
+    }
+}
+
+/// Velocity columns [sin x − x, 1 − cos x, x] of eq. (15).
+fn trig_velocity(x: f64) -> [f64; 3] {
+    [-x_minus_sin(x), one_minus_cos(x), x]
+}
+
+/// Position columns [1 − cos x − x²/2, x − sin x, x²/2, x] of eq. (16).
+fn trig_position(x: f64) -> [f64; 4] {
+    [
+        one_minus_cos_minus_half_sq(x),
+        x_minus_sin(x),
+        x * x / 2.0,
+        x,
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::earth::DEG;
+
+    /// The exact models reproduce V^{i0} and P^{i0} of a static site with parameters from C_{i0}^{b0} = I.
+    #[test]
+    fn trigonometric_models_are_exact_for_earth_rotation() {
+        let e = Earth::new(34.0 * DEG, 0.0);
+        let tn = 600.0;
+        for (model, domain_value) in [
+            (
+                Model::TrigVelocity { tn },
+                Box::new(|t: f64| e.v_i0(t)) as Box<dyn Fn(f64) -> Vector3<f64>>,
+            ),
+            (Model::TrigPosition { tn }, Box::new(|t: f64| e.p_i0(t))),
+        ] {
+            // Least squares on a few exact points recovers a model that reproduces every other time.
+            let mut f: Vec<_> = (0..3)
+                .map(|_| {
+                    super::super::AxisFilter::new(
+                        model.n(),
+                        &model.p0_sigma(&e),
+                        super::super::NoiseLaw::Fixed { r: 1e-6 },
+                    )
+                })
+                .collect();
+            for k in 1..=600 {
+                let t = k as f64;
+                let z = domain_value(t);
+                let h = model.regressor(t);
+                for i in 0..3 {
+                    f[i].update(t, &h, z[i]);
+                }
+            }
+            let snaps: Vec<_> = f.iter().map(|a| a.snapshot()).collect();
+            for &t in &[37.5, 300.0, 599.0] {
+                let h = model.regressor(t);
+                let pred = Vector3::from_fn(|i, _| snaps[i].dot_x(&h));
+                let want = domain_value(t);
+                assert!(
+                    (pred - want).norm() < 1e-6 * want.norm(),
+                    "{model:?} at {t}: {pred} vs {want}"
+                );
+            }
+        }
+    }
+}

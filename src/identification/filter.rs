@@ -1,0 +1,350 @@
+//! One axis's parameter filter: recursive least squares (eq. 19), the seed paper's adaptive Kalman
+//! filter whose measurement variance is the recursive innovation variance Λ (eq. 20), or a Kalman
+//! filter that also carries the tilt random walk as a disturbance state with a Sage–Husa R (eq. 21).
+
+// Index loops mirror the matrix equations (P H, Φ P Φᵀ) over the active dimension.
+#![allow(clippy::needless_range_loop)]
+
+use super::basis::{Domain, MAX_PARAMS};
+
+/// Parameters plus up to three disturbance states.
+const MAX_STATES: usize = MAX_PARAMS + 3;
+
+/// How the measurement-noise variance in the gain is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "law")]
+pub enum NoiseLaw {
+    /// Fixed R (RLS): for constant parameters and a diffuse P0 it cancels out of the gain.
+    Fixed {
+        /// Measurement variance R, (unit of the measurement)².
+        r: f64,
+    },
+    /// Adaptive Λ_{k+1} = Λ_k + d_k (e_k² − Λ_k) with d_k = 1/(k+1) (`fading` = 1) or the fading-memory
+    /// weight (1−b)/(1−b^{k+1}) for `fading` = b < 1; needs no noise statistics (eq. 20).
+    Adaptive {
+        /// Initial Λ_0, (unit of the measurement)².
+        lambda0: f64,
+        /// Fading factor b ∈ (0, 1]; 1 is the plain running mean.
+        fading: f64,
+    },
+    /// Sage–Husa R̂_k = R̂_{k−1} + (e_k² − H P⁻ Hᵀ − R̂_{k−1})/k, clamped at `r_min` (eq. 21).
+    SageHusa {
+        /// Lower bound of R̂, (unit of the measurement)².
+        r_min: f64,
+    },
+}
+
+/// The tilt random walk of C_b^{b0}, driven by the gyro angle random walk, seen on one axis of V^{b0}
+/// (or P^{b0}) as an integrated (twice-integrated) random walk, plus the accelerometer velocity random
+/// walk. Carried as extra Kalman states so the fit weighs the data by their true correlation.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Disturbance {
+    /// Gyro angle random walk, rad/√s.
+    pub arw: f64,
+    /// Accelerometer velocity random walk, m/s/√s.
+    pub vrw: f64,
+    /// Specific-force magnitude that the tilt acts on, m/s² (g).
+    pub g: f64,
+}
+
+/// Snapshot of one axis's identification, enough to reconstruct and to propagate uncertainty.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisSnapshot {
+    /// Number of active parameters n ≤ [`MAX_PARAMS`].
+    pub n: usize,
+    /// Parameter estimate X̂_i (first n entries).
+    pub x: [f64; MAX_PARAMS],
+    /// Parameter covariance P_i (upper-left n×n), in units of `noise_var`.
+    pub p: [[f64; MAX_PARAMS]; MAX_PARAMS],
+    /// Scale of `p`: the innovation variance for RLS and Λ for the adaptive law (whose P is relative to
+    /// them), 1 for the disturbance model (whose P is absolute).
+    pub noise_var: f64,
+}
+
+impl AxisSnapshot {
+    /// X̂_i · w.
+    pub fn dot_x(&self, w: &[f64; MAX_PARAMS]) -> f64 {
+        (0..self.n).map(|j| self.x[j] * w[j]).sum()
+    }
+
+    /// wᵀ P_i w · noise_var, the variance of X̂_i · w.
+    pub fn quadratic_form(&self, w: &[f64; MAX_PARAMS]) -> f64 {
+        let mut q = 0.0;
+        for a in 0..self.n {
+            for b in 0..self.n {
+                q += w[a] * self.p[a][b] * w[b];
+            }
+        }
+        q.max(0.0) * self.noise_var
+    }
+}
+
+/// One axis's recursive identification of constant parameters X_i from z_k = H_k X_i (+ disturbance) + σ_k.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisFilter {
+    n: usize,
+    /// Total states: n parameters, then the disturbance states.
+    dim: usize,
+    x: [f64; MAX_STATES],
+    p: [[f64; MAX_STATES]; MAX_STATES],
+    law: NoiseLaw,
+    /// Λ_k (adaptive), R (fixed) or R̂ (Sage–Husa).
+    lambda: f64,
+    /// Running innovation variance, the scale of the RLS covariance.
+    innovation_var: f64,
+    k: u64,
+    /// b^k, for the fading-memory weight.
+    fading_pow: f64,
+    /// Disturbance: domain and the per-axis process noise densities (tilt, VRW).
+    disturbance: Option<(Domain, f64, f64)>,
+    last_t: f64,
+}
+
+impl AxisFilter {
+    /// A filter of `n` parameters with X0 = 0 and P0 = diag(p0_sigma²), without disturbance states.
+    pub fn new(n: usize, p0_sigma: &[f64; MAX_PARAMS], law: NoiseLaw) -> Self {
+        let mut p = [[0.0; MAX_STATES]; MAX_STATES];
+        for j in 0..n {
+            p[j][j] = p0_sigma[j] * p0_sigma[j];
+        }
+        let lambda = match law {
+            NoiseLaw::Fixed { r } => r,
+            NoiseLaw::Adaptive { lambda0, .. } => lambda0,
+            NoiseLaw::SageHusa { r_min } => r_min,
+        };
+        AxisFilter {
+            n,
+            dim: n,
+            x: [0.0; MAX_STATES],
+            p,
+            law,
+            lambda,
+            innovation_var: 0.0,
+            k: 0,
+            fading_pow: 1.0,
+            disturbance: None,
+            last_t: 0.0,
+        }
+    }
+
+    /// Adds the tilt random-walk states for an axis of `domain` whose share of the tilt is `coupling`
+    /// (1 − u_i² for the unit up direction u in b0; the tilt does not move the axis along gravity).
+    pub fn with_disturbance(mut self, domain: Domain, d: &Disturbance, coupling: f64) -> Self {
+        self.dim = self.n + if domain == Domain::Position { 3 } else { 2 };
+        let q_tilt = (d.g * d.arw).powi(2) * coupling.clamp(0.0, 1.0);
+        self.disturbance = Some((domain, q_tilt, d.vrw * d.vrw));
+        self
+    }
+
+    /// Whether this filter still needs its disturbance coupling (set at the first update).
+    pub fn has_disturbance(&self) -> bool {
+        self.disturbance.is_some()
+    }
+
+    /// Propagates the disturbance states to time `t`: position [n, ṅ, m] with ṅ' = m + VRW·w, m' = gN·w;
+    /// velocity [n, m] with n' = m + VRW·w.
+    fn time_update(&mut self, t: f64) {
+        let Some((domain, qt, qv)) = self.disturbance else {
+            return;
+        };
+        let dt = t - self.last_t;
+        self.last_t = t;
+        if dt <= 0.0 {
+            return;
+        }
+        let o = self.n;
+        let (phi, q): ([[f64; 3]; 3], [[f64; 3]; 3]) = match domain {
+            Domain::Position => {
+                let (d2, d3, d4, d5) = (dt * dt, dt * dt * dt, dt.powi(4), dt.powi(5));
+                (
+                    [[1.0, dt, d2 / 2.0], [0.0, 1.0, dt], [0.0, 0.0, 1.0]],
+                    [
+                        [
+                            qt * d5 / 20.0 + qv * d3 / 3.0,
+                            qt * d4 / 8.0 + qv * d2 / 2.0,
+                            qt * d3 / 6.0,
+                        ],
+                        [
+                            qt * d4 / 8.0 + qv * d2 / 2.0,
+                            qt * d3 / 3.0 + qv * dt,
+                            qt * d2 / 2.0,
+                        ],
+                        [qt * d3 / 6.0, qt * d2 / 2.0, qt * dt],
+                    ],
+                )
+            }
+            Domain::Velocity => (
+                [[1.0, dt, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                [
+                    [qt * dt * dt * dt / 3.0 + qv * dt, qt * dt * dt / 2.0, 0.0],
+                    [qt * dt * dt / 2.0, qt * dt, 0.0],
+                    [0.0; 3],
+                ],
+            ),
+        };
+        let m = self.dim - o;
+        // x_d ← Φ x_d.
+        let xd: [f64; 3] = std::array::from_fn(|a| (0..m).map(|b| phi[a][b] * self.x[o + b]).sum());
+        self.x[o..o + m].copy_from_slice(&xd[..m]);
+        // P ← Φ P Φᵀ + Q, with Φ the identity on the parameters.
+        let mut pn = self.p;
+        for r in 0..self.dim {
+            for a in 0..m {
+                pn[r][o + a] = (0..m).map(|b| self.p[r][o + b] * phi[a][b]).sum();
+            }
+        }
+        let mut out = pn;
+        for a in 0..m {
+            for c in 0..self.dim {
+                out[o + a][c] = (0..m).map(|b| phi[a][b] * pn[o + b][c]).sum();
+            }
+        }
+        for a in 0..m {
+            for b in 0..m {
+                out[o + a][o + b] += q[a][b];
+            }
+        }
+        self.p = out;
+    }
+
+    /// One measurement update at time `t` (s since t0) with regressor `h` (first n entries) and
+    /// measurement `z`.
+    pub fn update(&mut self, t: f64, h: &[f64; MAX_PARAMS], z: f64) {
+        self.time_update(t);
+        let (n, dim) = (self.n, self.dim);
+        let mut hf = [0.0; MAX_STATES];
+        hf[..n].copy_from_slice(&h[..n]);
+        if dim > n {
+            hf[n] = 1.0; // the measured axis carries the disturbance itself
+        }
+        let mut ph = [0.0; MAX_STATES];
+        for a in 0..dim {
+            ph[a] = (0..dim).map(|b| self.p[a][b] * hf[b]).sum();
+        }
+        let s: f64 = (0..dim).map(|a| hf[a] * ph[a]).sum();
+        let e = z - (0..dim).map(|a| hf[a] * self.x[a]).sum::<f64>();
+        self.k += 1;
+        if let NoiseLaw::SageHusa { r_min } = self.law {
+            self.lambda = (self.lambda + (e * e - s - self.lambda) / self.k as f64).max(r_min);
+        }
+        let denom = s + self.lambda;
+        for a in 0..dim {
+            self.x[a] += ph[a] / denom * e;
+        }
+        // P ← P − K (P H)ᵀ, written symmetric so rounding cannot break symmetry.
+        for a in 0..dim {
+            for b in a..dim {
+                let v = self.p[a][b] - ph[a] * ph[b] / denom;
+                self.p[a][b] = v;
+                self.p[b][a] = v;
+            }
+        }
+        if let NoiseLaw::Adaptive { fading, .. } = self.law {
+            let d = if fading < 1.0 {
+                self.fading_pow *= fading;
+                (1.0 - fading) / (1.0 - self.fading_pow * fading)
+            } else {
+                1.0 / (self.k + 1) as f64
+            };
+            self.lambda += (e * e - self.lambda) * d;
+        }
+        self.innovation_var += (e * e - self.innovation_var) / self.k as f64;
+    }
+
+    /// The current estimate and covariance.
+    pub fn snapshot(&self) -> AxisSnapshot {
+        let mut x = [0.0; MAX_PARAMS];
+        x[..self.n].copy_from_slice(&self.x[..self.n]);
+        let mut p = [[0.0; MAX_PARAMS]; MAX_PARAMS];
+        for a in 0..self.n {
+            p[a][..self.n].copy_from_slice(&self.p[a][..self.n]);
+        }
+        let noise_var = match self.law {
+            NoiseLaw::Adaptive { .. } => self.lambda,
+            NoiseLaw::Fixed { .. } => self.innovation_var,
+            NoiseLaw::SageHusa { .. } => 1.0,
+        };
+        AxisSnapshot {
+            n: self.n,
+            x,
+            p,
+            noise_var,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fit(law: NoiseLaw) -> AxisFilter {
+        let truth = [2.0, -3.0, 0.5, 0.0, 0.0];
+        let mut f = AxisFilter::new(3, &[1e3; MAX_PARAMS], law);
+        for k in 1..=2000 {
+            let t = k as f64 / 2000.0;
+            let h = [t, t * t, t * t * t, 0.0, 0.0];
+            let z: f64 = (0..3).map(|j| h[j] * truth[j]).sum();
+            f.update(t, &h, z);
+        }
+        f
+    }
+
+    #[test]
+    fn noise_free_data_is_identified_exactly() {
+        for law in [
+            NoiseLaw::Fixed { r: 1.0 },
+            NoiseLaw::Adaptive {
+                lambda0: 1.0,
+                fading: 1.0,
+            },
+            NoiseLaw::Adaptive {
+                lambda0: 1.0,
+                fading: 0.999,
+            },
+            NoiseLaw::SageHusa { r_min: 1e-6 },
+        ] {
+            let s = fit(law).snapshot();
+            for (j, want) in [2.0, -3.0, 0.5].iter().enumerate() {
+                assert!((s.x[j] - want).abs() < 1e-5, "{law:?}: x{j} = {}", s.x[j]);
+            }
+        }
+    }
+
+    #[test]
+    fn adaptive_variance_tracks_the_innovations() {
+        // Alternating ±0.1 noise: the innovation variance settles near 0.01.
+        let mut f = AxisFilter::new(
+            1,
+            &[1e3; MAX_PARAMS],
+            NoiseLaw::Adaptive {
+                lambda0: 1.0,
+                fading: 1.0,
+            },
+        );
+        for k in 0..20000 {
+            let noise = if k % 2 == 0 { 0.1 } else { -0.1 };
+            f.update(k as f64, &[1.0, 0.0, 0.0, 0.0, 0.0], 5.0 + noise);
+        }
+        let s = f.snapshot();
+        assert!((s.x[0] - 5.0).abs() < 1e-3);
+        assert!((s.noise_var - 0.01).abs() < 2e-3, "{}", s.noise_var);
+    }
+
+    /// With the disturbance model a pure integrated random walk is absorbed by the disturbance states,
+    /// leaving the constant parameter of a regressor that the walk cannot mimic.
+    #[test]
+    fn disturbance_states_keep_a_noise_free_fit_exact() {
+        let d = Disturbance {
+            arw: 1e-6,
+            vrw: 1e-5,
+            g: 9.8,
+        };
+        let mut f = AxisFilter::new(1, &[1e3; MAX_PARAMS], NoiseLaw::SageHusa { r_min: 1e-8 })
+            .with_disturbance(Domain::Velocity, &d, 1.0);
+        for k in 1..=1000 {
+            let t = k as f64 * 0.1;
+            f.update(t, &[t * t, 0.0, 0.0, 0.0, 0.0], 0.3 * t * t);
+        }
+        assert!((f.snapshot().x[0] - 0.3).abs() < 1e-9);
+    }
+}

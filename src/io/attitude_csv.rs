@@ -1,0 +1,137 @@
+//! The attitude CSV contract: header `t,pitch_deg,roll_deg,yaw_deg,heading_deg,qw,qx,qy,qz,status`
+//! followed by `sigma_pitch_deg,sigma_roll_deg,sigma_yaw_deg`; q is q_b^n (scalar first), t the sensor
+//! time of the sample the row answers (s), status the alignment state.
+
+use super::{FormatError, IoError};
+use crate::attitude::{dcm_to_euler, dcm_to_quat, heading};
+use crate::lifecycle::AlignState;
+use crate::methods::Estimate;
+use std::io::{BufRead, Write};
+
+/// The attitude CSV header.
+pub const ATTITUDE_HEADER: &str =
+    "t,pitch_deg,roll_deg,yaw_deg,heading_deg,qw,qx,qy,qz,status,sigma_pitch_deg,sigma_roll_deg,sigma_yaw_deg";
+
+/// One parsed attitude row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AttitudeRow {
+    /// Sensor time, s.
+    pub t: f64,
+    /// [pitch, roll, yaw, heading], deg.
+    pub angles_deg: [f64; 4],
+    /// q_b^n [w, x, y, z].
+    pub q: [f64; 4],
+    /// Alignment state name.
+    pub status: String,
+}
+
+/// Writes attitude rows.
+pub struct AttitudeWriter<W: Write> {
+    w: W,
+}
+
+impl<W: Write> AttitudeWriter<W> {
+    /// Writes the header.
+    pub fn new(mut w: W) -> std::io::Result<Self> {
+        writeln!(w, "{ATTITUDE_HEADER}")?;
+        Ok(AttitudeWriter { w })
+    }
+
+    /// Writes one estimate at sensor time `t` (s).
+    pub fn write(&mut self, t: f64, e: &Estimate, state: AlignState) -> std::io::Result<()> {
+        let att = dcm_to_euler(&e.c_b_to_n).map(f64::to_degrees);
+        let q = dcm_to_quat(&e.c_b_to_n);
+        let s = e.sigma.map(f64::to_degrees);
+        writeln!(
+            self.w,
+            "{t},{},{},{},{},{},{},{},{},{},{},{},{}",
+            att[0],
+            att[1],
+            att[2],
+            heading(att[2].to_radians()).to_degrees(),
+            q.w,
+            q.i,
+            q.j,
+            q.k,
+            state.as_str(),
+            s[0],
+            s[1],
+            s[2]
+        )
+    }
+
+    /// Flushes and returns the writer.
+    pub fn finish(mut self) -> std::io::Result<W> {
+        self.w.flush()?;
+        Ok(self.w)
+    }
+}
+
+/// Reads an attitude CSV (for comparisons and tests), columns matched by name.
+pub fn read_attitude_csv<R: BufRead>(r: R) -> Result<Vec<AttitudeRow>, IoError> {
+    let mut lines = r.lines().enumerate();
+    let cols: Vec<String> = loop {
+        match lines.next() {
+            None => {
+                return Err(FormatError {
+                    line: 1,
+                    column: None,
+                    message: "no header".into(),
+                }
+                .into())
+            }
+            Some((_, l)) => {
+                let l = l?;
+                if !l.trim().is_empty() && !l.starts_with('#') {
+                    break l.split(',').map(|c| c.trim().to_string()).collect();
+                }
+            }
+        }
+    };
+    let want = [
+        "t",
+        "pitch_deg",
+        "roll_deg",
+        "yaw_deg",
+        "heading_deg",
+        "qw",
+        "qx",
+        "qy",
+        "qz",
+        "status",
+    ];
+    let mut idx = [0usize; 10];
+    for (k, name) in want.iter().enumerate() {
+        idx[k] = cols
+            .iter()
+            .position(|c| c == name)
+            .ok_or_else(|| FormatError {
+                line: 1,
+                column: Some(name.to_string()),
+                message: "missing column".into(),
+            })?;
+    }
+    let mut rows = Vec::new();
+    for (n, line) in lines {
+        let line = line?;
+        if line.trim().is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let num = |k: usize| -> Result<f64, FormatError> {
+            let text = f.get(idx[k]).copied().unwrap_or("");
+            text.parse().map_err(|_| FormatError {
+                line: n + 1,
+                column: Some(want[k].to_string()),
+                message: format!("'{text}' is not a number"),
+            })
+        };
+        rows.push(AttitudeRow {
+            t: num(0)?,
+            angles_deg: [num(1)?, num(2)?, num(3)?, num(4)?],
+            q: [num(5)?, num(6)?, num(7)?, num(8)?],
+            status: f.get(idx[9]).copied().unwrap_or("").to_string(),
+        });
+    }
+    Ok(rows)
+}

@@ -1,0 +1,31 @@
+//! File formats, kept apart from the maths: the IMU CSV (read and write), the attitude CSV, the truth CSV.
+
+mod attitude_csv;
+mod imu_csv;
+pub mod recording;
+
+pub use attitude_csv::{read_attitude_csv, AttitudeRow, AttitudeWriter};
+pub use imu_csv::{write_imu_csv, write_truth_csv, ImuCsvReader};
+
+/// A malformed input, located by line (1-based) and column.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("line {line}{}: {message}", column.as_ref().map(|c| format!(", column '{c}'")).unwrap_or_default())]
+pub struct FormatError {
+    /// 1-based line number.
+    pub line: usize,
+    /// Column name, when one is at fault.
+    pub column: Option<String>,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// Reading or writing failed.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    /// The underlying reader or writer failed.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// The content is malformed.
+    #[error(transparent)]
+    Format(#[from] FormatError),
+}

@@ -1,0 +1,33 @@
+//! # sins-align
+//!
+//! Inertial-frame coarse alignment of a strapdown INS on a swaying base (the mathematics is in
+//! `alignment-math.md`; equation numbers in the docs refer to it).
+//!
+//! The library is pure: it takes IMU samples and returns attitude estimates, with no threads, no IPC and
+//! no I/O in the maths, so the same code runs offline, in the daemon `alignd`, and in the benchmarks.
+//!
+//! - [`earth`]: constants, gravity, C_e^n, C_{i0}^n(t), closed forms f^{i0}, V^{i0}, P^{i0};
+//! - [`attitude`]: the PSINS Euler convention, DCMs and quaternions;
+//! - [`mechanisation`]: q_b^{b0}, V^{b0}, P^{b0} with coning and sculling;
+//! - [`triad`]: the dual-vector solution;
+//! - [`identification`]: parameter models, RLS and adaptive-KF axis filters, reconstruction;
+//! - [`methods`]: `trad`, `rls`, `akf`, `oba`, `pkf` behind [`methods::Aligner`];
+//! - [`sim`]: swaying-base trajectories, exact IMU increments, sensor errors, the public scenarios;
+//! - [`limit`]: the theoretical accuracy limit;
+//! - [`io`]: the IMU, attitude and truth CSV formats and binary recordings.
+
+pub mod attitude;
+pub mod earth;
+pub mod evaluation;
+pub mod identification;
+pub mod imu;
+pub mod io;
+pub mod lifecycle;
+pub mod limit;
+pub mod mechanisation;
+pub mod methods;
+pub mod sim;
+pub mod triad;
+
+pub use imu::{ImuSample, SampleError, SampleKind};
+pub use methods::{build, Aligner, Estimate, MethodOptions, DEFAULT_METHOD, METHODS};

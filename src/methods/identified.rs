@@ -1,0 +1,122 @@
+//! Identification methods: per-axis parameter filters, then TRIAD on the reconstructed dual vector.
+//! `rls`, `akf` and `pkf` are configurations of this one solver.
+
+use super::SensorNoise;
+use super::{estimate_from, Estimate, Solver};
+use crate::earth::Earth;
+use crate::identification::{reconstruct, AxisSnapshot, Disturbance, FirstVector, Model, NoiseLaw};
+use crate::mechanisation::Epoch;
+
+/// Model, filter law and reconstruction of one identification method.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct IdentificationConfig {
+    /// Method name.
+    #[serde(skip)]
+    pub name: &'static str,
+    /// Per-axis model.
+    pub model: Model,
+    /// Gain law.
+    pub law: NoiseLaw,
+    /// First reconstructed vector.
+    pub first: FirstVector,
+    /// Tilt random-walk disturbance states, if modelled.
+    pub disturbance: Option<Disturbance>,
+    /// Measurement-update interval of the axis filters, s (0 = every epoch).
+    pub interval_s: f64,
+}
+
+impl IdentificationConfig {
+    /// `rls`: the RLS predecessor (§6.1): power basis [τ, τ², τ³] in velocity, fixed R, t1 = t2/2.
+    pub fn rls(tn: f64) -> Self {
+        IdentificationConfig {
+            name: "rls",
+            model: Model::PolyVelocity { tn },
+            law: NoiseLaw::Fixed { r: 1.0 },
+            first: FirstVector::Half,
+            disturbance: None,
+            interval_s: 0.0,
+        }
+    }
+
+    /// `akf`: the seed paper's method as reconstructed (§6.2): the same model, gain with the recursive
+    /// innovation variance Λ in place of R, first vector at the initial time (or t2/2).
+    pub fn akf(tn: f64, lambda0: f64, first: FirstVector) -> Self {
+        IdentificationConfig {
+            name: "akf",
+            model: Model::PolyVelocity { tn },
+            law: NoiseLaw::Adaptive {
+                lambda0,
+                fading: 1.0,
+            },
+            first,
+            disturbance: None,
+            interval_s: 0.0,
+        }
+    }
+
+    /// `pkf` (our variant): a Kalman filter on apparent POSITION with the exact trigonometric basis and
+    /// the sway offset terms (eq. 16), the tilt random walk of C_b^{b0} as disturbance states (from the
+    /// gyro ARW and accelerometer VRW), a fixed white variance `r` (m²) for unmodelled sway displacement,
+    /// measurement updates every `interval_s`, and the first vector at the current time.
+    pub fn pkf(tn: f64, noise: SensorNoise, g: f64, r: f64, interval_s: f64) -> Self {
+        IdentificationConfig {
+            name: "pkf",
+            model: Model::TrigPosition { tn },
+            law: NoiseLaw::Fixed { r },
+            first: FirstVector::Current,
+            disturbance: Some(Disturbance {
+                arw: noise.arw,
+                vrw: noise.vrw,
+                g,
+            }),
+            interval_s,
+        }
+    }
+}
+
+/// Stage 3 of an identification method: keeps the latest epoch and axis snapshots.
+pub struct Identified {
+    config: IdentificationConfig,
+    earth: Earth,
+    start_s: f64,
+    latest: Option<(Epoch, [AxisSnapshot; 3])>,
+}
+
+impl Identified {
+    /// The solver for `config` at `earth`, producing estimates from `start_s` on.
+    pub fn new(config: IdentificationConfig, earth: Earth, start_s: f64) -> Self {
+        Identified {
+            config,
+            earth,
+            start_s,
+            latest: None,
+        }
+    }
+}
+
+impl Solver for Identified {
+    fn name(&self) -> &'static str {
+        self.config.name
+    }
+
+    fn observe(&mut self, epoch: &Epoch, axes: Option<&[AxisSnapshot; 3]>) {
+        if let Some(axes) = axes {
+            self.latest = Some((*epoch, *axes));
+        }
+    }
+
+    fn solve(&self) -> Option<Estimate> {
+        let (epoch, axes) = self.latest.as_ref()?;
+        if epoch.t < self.start_s {
+            return None;
+        }
+        let (c, sigma) = reconstruct(
+            &self.config.model,
+            &self.earth,
+            axes,
+            epoch.t,
+            self.config.first,
+        )?;
+        Some(estimate_from(&self.earth, epoch, &c, sigma))
+    }
+}

@@ -1,0 +1,182 @@
+//! The offline tool from the user's side: run the binary, check what it writes and prints.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn sins_align() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sins-align"))
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sins-align-cli-{}-{tag}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn methods_prints_one_name_a_line() {
+    let out = sins_align().arg("methods").output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(text.lines().collect::<Vec<_>>(), sins_align::METHODS);
+}
+
+#[test]
+fn simulate_then_align_every_method_recovers_the_attitude() {
+    let dir = temp_dir("sim");
+    let st = sins_align()
+        .args([
+            "simulate",
+            "--scenario",
+            "sway",
+            "--duration",
+            "60",
+            "--seed",
+            "3",
+            "--out",
+        ])
+        .arg(&dir)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let toml_text = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
+    for key in [
+        "latitude_deg = 34",
+        "arw_dpsh = 0.001",
+        "seed = 3",
+        "rate_hz = 200",
+    ] {
+        assert!(
+            toml_text.contains(key),
+            "scenario.toml lacks {key}:\n{toml_text}"
+        );
+    }
+    let truth = std::fs::read_to_string(dir.join("truth.csv")).unwrap();
+    assert!(truth.starts_with("t,pitch_deg,roll_deg,yaw_deg\n"));
+    for method in sins_align::METHODS {
+        let att = dir.join(format!("att-{method}.csv"));
+        let out = sins_align()
+            .args(["align", "--input"])
+            .arg(dir.join("imu.csv"))
+            .args([
+                "--latitude",
+                "34",
+                "--method",
+                method,
+                "--interval",
+                "0.5",
+                "--output",
+            ])
+            .arg(&att)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{method}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let rows = sins_align::io::read_attitude_csv(std::io::BufReader::new(
+            std::fs::File::open(&att).unwrap(),
+        ))
+        .unwrap();
+        // A row at least every 0.5 s from the first estimate (5 s) to the end (60 s).
+        assert!(rows.len() >= 110, "{method}: {} rows", rows.len());
+        assert!(rows.windows(2).all(|w| w[1].t - w[0].t <= 0.5 + 1e-9));
+        let last = rows.last().unwrap();
+        // Truth at 60 s: the sinusoids are at phase 2π·60/T: pitch 1° + 5° sin(15π), roll −2° + 6° sin(12π), yaw 30° + 4° sin(10π).
+        let tr = [
+            1.0 + 5.0 * (std::f64::consts::TAU * 60.0 / 8.0).sin(),
+            -2.0,
+            30.0,
+        ];
+        assert!(
+            (last.angles_deg[0] - tr[0]).abs() < 0.01 && (last.angles_deg[1] - tr[1]).abs() < 0.01,
+            "{method}: {last:?}"
+        );
+        assert!(
+            (last.angles_deg[2] - tr[2]).abs() < 1.0,
+            "{method}: {last:?}"
+        );
+        assert!((last.angles_deg[3] - (360.0 - last.angles_deg[2])).abs() < 1e-9);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn align_rejects_a_malformed_row_naming_its_line() {
+    let dir = temp_dir("bad");
+    let f = dir.join("bad.csv");
+    std::fs::write(
+        &f,
+        "# c\nt,dtx,dty,dtz,dvx,dvy,dvz\n0.005,0,0,0,0,0,0.049\n0.010,0,0,x,0,0,0.049\n",
+    )
+    .unwrap();
+    let out = sins_align()
+        .args(["align", "--latitude", "34", "--input"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("line 4, column 'dtz'"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn unknown_names_are_clear_errors() {
+    let out = sins_align()
+        .args(["compare", "--scenario", "storm", "--runs", "1"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8(out.stderr)
+        .unwrap()
+        .contains("unknown scenario 'storm'"));
+    let out = sins_align()
+        .args([
+            "align",
+            "--input",
+            "/nonexistent",
+            "--latitude",
+            "34",
+            "--method",
+            "magic",
+        ])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8(out.stderr)
+        .unwrap()
+        .contains("unknown method 'magic'"));
+}
+
+#[test]
+fn compare_prints_the_table_and_draws_the_plot() {
+    let dir = temp_dir("cmp");
+    let svg = dir.join("p.svg");
+    let out = sins_align()
+        .args([
+            "compare",
+            "--scenario",
+            "static",
+            "--runs",
+            "2",
+            "--duration",
+            "120",
+            "--plot",
+        ])
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    for m in sins_align::METHODS {
+        assert!(text.contains(&format!("| 120 | {m} |")), "{text}");
+    }
+    assert!(text.contains("| 60 | *limit* |"));
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
