@@ -135,3 +135,29 @@ fn pkf_suppresses_linear_sway() {
         lim.rms[2] / ARCSEC
     );
 }
+
+/// The sway band (a band-pass disturbance state per axis) is what keeps `pkf` near the limit early
+/// under heavy linear sway: at 120 s on `sway-heavy` (seeds 1–4) it cuts the mean yaw error by more than
+/// half against the same filter without it.
+#[test]
+fn sway_band_suppresses_the_latest_oscillation() {
+    let sc = Scenario::by_name("sway-heavy").unwrap();
+    let mean_abs_yaw = |opts: &MethodOptions| {
+        (1..=4)
+            .map(|seed| {
+                let e = evaluate_run(&sc, seed, &["pkf"], opts, &[120.0]).unwrap();
+                (e[0][0].unwrap()[2] / ARCSEC).abs()
+            })
+            .sum::<f64>()
+            / 4.0
+    };
+    let with = mean_abs_yaw(&options(&sc));
+    let without = mean_abs_yaw(&MethodOptions {
+        pkf_sway: None,
+        ..options(&sc)
+    });
+    assert!(
+        with < 0.5 * without,
+        "with the sway band {with}″, without {without}″"
+    );
+}

@@ -99,6 +99,34 @@ fn simulate_then_align_every_method_recovers_the_attitude() {
         );
         assert!((last.angles_deg[3] - (360.0 - last.angles_deg[2])).abs() < 1e-9);
     }
+    // `errors` compares the final rows with the truth. At 60 s the level is within a minute of arc
+    // and the yaw within 0.5° (its Monte-Carlo 1σ at 60 s is about 450″, README).
+    let out = sins_align()
+        .args(["errors", "--truth"])
+        .arg(dir.join("truth.csv"))
+        .arg(dir.join("att-pkf.csv"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let row = text
+        .lines()
+        .find(|l| l.contains("att-pkf.csv"))
+        .expect("a row for the file");
+    let cells: Vec<f64> = row
+        .split('|')
+        .skip(2)
+        .filter_map(|c| c.trim().parse().ok())
+        .collect();
+    assert_eq!(cells[0], 60.0);
+    assert!(
+        cells[1].abs() < 60.0 && cells[2].abs() < 60.0 && cells[3].abs() < 1800.0,
+        "{row}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

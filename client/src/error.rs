@@ -16,7 +16,7 @@ use iceoryx2::waitset::{WaitSetAttachmentError, WaitSetCreateError, WaitSetRunEr
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
     /// The node name is not a valid iceoryx2 node name.
-    #[error("invalid iceoryx2 node name {node:?}: {source}")]
+    #[error("invalid iceoryx2 node name {node:?}")]
     NodeName {
         /// The rejected name.
         node: String,
@@ -25,7 +25,7 @@ pub enum ClientError {
         source: SemanticStringError,
     },
     /// The iceoryx2 node could not be created.
-    #[error("cannot create iceoryx2 node {node:?}: {source}")]
+    #[error("cannot create iceoryx2 node {node:?}")]
     CreateNode {
         /// The node name.
         node: String,
@@ -34,7 +34,7 @@ pub enum ClientError {
         source: NodeCreationFailure,
     },
     /// The service prefix gives an invalid iceoryx2 service name.
-    #[error("invalid iceoryx2 service name {service:?}: {source}")]
+    #[error("invalid iceoryx2 service name {service:?}")]
     ServiceName {
         /// The rejected service name.
         service: String,
@@ -45,7 +45,7 @@ pub enum ClientError {
     /// The publish-subscribe service could not be opened or created. An `IncompatibleTypes` or
     /// `DoesNotSupport...` cause means another process created it with another payload type or
     /// with less QoS than [`services`](crate::services) asks for.
-    #[error("cannot open or create publish-subscribe service {service:?}: {source}")]
+    #[error("cannot open or create publish-subscribe service {service:?}")]
     OpenPubSub {
         /// The service name.
         service: String,
@@ -54,7 +54,7 @@ pub enum ClientError {
         source: PublishSubscribeOpenOrCreateError,
     },
     /// The event service could not be opened or created.
-    #[error("cannot open or create event service {service:?}: {source}")]
+    #[error("cannot open or create event service {service:?}")]
     OpenEvent {
         /// The service name.
         service: String,
@@ -63,7 +63,7 @@ pub enum ClientError {
         source: EventOpenOrCreateError,
     },
     /// No publisher port could be created (for example `max_publishers` is reached).
-    #[error("cannot create a publisher on service {service:?}: {source}")]
+    #[error("cannot create a publisher on service {service:?}")]
     CreatePublisher {
         /// The service name.
         service: String,
@@ -72,7 +72,7 @@ pub enum ClientError {
         source: PublisherCreateError,
     },
     /// No subscriber port could be created (for example `max_subscribers` is reached).
-    #[error("cannot create a subscriber on service {service:?}: {source}")]
+    #[error("cannot create a subscriber on service {service:?}")]
     CreateSubscriber {
         /// The service name.
         service: String,
@@ -81,7 +81,7 @@ pub enum ClientError {
         source: SubscriberCreateError,
     },
     /// No notifier port could be created on the event service.
-    #[error("cannot create a notifier on event service {service:?}: {source}")]
+    #[error("cannot create a notifier on event service {service:?}")]
     CreateNotifier {
         /// The service name.
         service: String,
@@ -90,7 +90,7 @@ pub enum ClientError {
         source: NotifierCreateError,
     },
     /// No listener port could be created on the event service.
-    #[error("cannot create a listener on event service {service:?}: {source}")]
+    #[error("cannot create a listener on event service {service:?}")]
     CreateListener {
         /// The service name.
         service: String,
@@ -99,7 +99,7 @@ pub enum ClientError {
         source: ListenerCreateError,
     },
     /// The WaitSet for a subscriber could not be created.
-    #[error("cannot create the WaitSet for service {service:?}: {source}")]
+    #[error("cannot create the WaitSet for service {service:?}")]
     CreateWaitSet {
         /// The service name.
         service: String,
@@ -108,7 +108,7 @@ pub enum ClientError {
         source: WaitSetCreateError,
     },
     /// The listener could not be attached to the WaitSet.
-    #[error("cannot attach to the WaitSet for service {service:?}: {source}")]
+    #[error("cannot attach to the WaitSet for service {service:?}")]
     AttachWaitSet {
         /// The service name.
         service: String,
@@ -117,7 +117,7 @@ pub enum ClientError {
         source: WaitSetAttachmentError,
     },
     /// Waiting on the WaitSet failed.
-    #[error("cannot wait for samples on service {service:?}: {source}")]
+    #[error("cannot wait for samples on service {service:?}")]
     Wait {
         /// The service name.
         service: String,
@@ -126,7 +126,7 @@ pub enum ClientError {
         source: WaitSetRunError,
     },
     /// Reading the pending events of a listener failed.
-    #[error("cannot read events of event service {service:?}: {source}")]
+    #[error("cannot read events of event service {service:?}")]
     ReadEvents {
         /// The service name.
         service: String,
@@ -135,7 +135,7 @@ pub enum ClientError {
         source: ListenerWaitError,
     },
     /// A sample could not be sent.
-    #[error("cannot send a sample on service {service:?}: {source}")]
+    #[error("cannot send a sample on service {service:?}")]
     Send {
         /// The service name.
         service: String,
@@ -144,7 +144,7 @@ pub enum ClientError {
         source: SendError,
     },
     /// Listeners could not be notified (the sample itself was sent).
-    #[error("cannot notify the listeners of event service {service:?}: {source}")]
+    #[error("cannot notify the listeners of event service {service:?}")]
     Notify {
         /// The service name.
         service: String,
@@ -153,7 +153,7 @@ pub enum ClientError {
         source: NotifierNotifyError,
     },
     /// A sample could not be received.
-    #[error("cannot receive a sample from service {service:?}: {source}")]
+    #[error("cannot receive a sample from service {service:?}")]
     Receive {
         /// The service name.
         service: String,

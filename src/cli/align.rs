@@ -2,12 +2,12 @@
 
 use anyhow::Context;
 use sins_align::attitude::{dcm_to_euler, heading};
-use sins_align::io::{AttitudeWriter, ImuCsvReader};
+use sins_align::io::{recording, AttitudeWriter, ImuCsvReader};
 use sins_align::lifecycle::AlignedPolicy;
-use sins_align::{build, Aligner, MethodOptions};
+use sins_align::{build, Aligner, ImuSample, MethodOptions};
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Write};
-use std::path::PathBuf;
+use std::io::{BufReader, BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -40,6 +40,22 @@ pub struct Args {
     aligned_after: f64,
 }
 
+/// The samples of a CSV file or, recognised by its magic bytes, a `sensor-replay` recording.
+fn samples(path: &Path) -> anyhow::Result<Box<dyn Iterator<Item = anyhow::Result<ImuSample>>>> {
+    let open = || File::open(path).with_context(|| format!("opening {}", path.display()));
+    let mut magic = [0u8; 8];
+    let is_recording = open()?.read_exact(&mut magic).is_ok() && magic == recording::MAGIC;
+    if is_recording {
+        let reader = recording::ImuRecordingReader::new(open()?)
+            .with_context(|| format!("reading {}", path.display()))?;
+        Ok(Box::new(reader.map(|r| Ok(r?.to_sample()?))))
+    } else {
+        let reader = ImuCsvReader::new(BufReader::new(open()?))
+            .with_context(|| format!("reading {}", path.display()))?;
+        Ok(Box::new(reader.map(|r| Ok(r?))))
+    }
+}
+
 pub fn run(a: Args) -> anyhow::Result<()> {
     let opts = MethodOptions {
         latitude: a.latitude.to_radians(),
@@ -59,11 +75,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ))?),
         None => None,
     };
-    let file = File::open(&a.input).with_context(|| format!("opening {}", a.input.display()))?;
-    let reader = ImuCsvReader::new(BufReader::new(file))
-        .with_context(|| format!("reading {}", a.input.display()))?;
     let (mut aligned, mut next_row, mut n, mut last) = (false, f64::NEG_INFINITY, 0u64, None);
-    for sample in reader {
+    for sample in samples(&a.input)? {
         let sample = sample.with_context(|| format!("reading {}", a.input.display()))?;
         aligner
             .push(&sample)

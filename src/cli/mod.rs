@@ -2,6 +2,7 @@
 
 mod align;
 mod compare;
+mod errors;
 mod plot;
 mod simulate;
 
@@ -25,6 +26,8 @@ enum Command {
     Methods,
     /// Monte-Carlo comparison of every method against simulated truth and the theoretical limit.
     Compare(compare::Args),
+    /// Attitude error of attitude CSVs against a simulated truth CSV, per angle.
+    Errors(errors::Args),
 }
 
 /// Parses the command line and runs it.
@@ -39,5 +42,6 @@ pub fn run() -> anyhow::Result<()> {
             Ok(())
         }
         Command::Compare(a) => compare::run(a),
+        Command::Errors(a) => errors::run(a),
     }
 }

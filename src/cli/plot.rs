@@ -21,28 +21,36 @@ pub fn draw(
         .flat_map(|c| c.1.last().map(|p| p.0))
         .fold(1.0, f64::max);
     for (angle, (panel, label)) in panels.iter().zip(["pitch", "roll", "yaw"]).enumerate() {
-        // Clip the axis at 5x the largest limit so the curves near the limit stay readable.
+        // Log scale from a tenth of the smallest limit to the largest error after 60 s (at most 100x the
+        // limit), so the curves near the limit stay readable beside the methods far from it.
+        let lim_min = limit
+            .iter()
+            .map(|p| p.1[angle])
+            .fold(f64::INFINITY, f64::min)
+            .max(0.01);
         let lim_max = limit.iter().map(|p| p.1[angle]).fold(1.0, f64::max);
+        let y_min = lim_min / 10.0;
         let y_max = curves
             .iter()
             .flat_map(|c| c.1.iter().filter(|p| p.0 >= 60.0).map(|p| p.1[angle]))
             .fold(lim_max, f64::max)
-            .min(5.0 * lim_max);
+            .min(100.0 * lim_max);
         let mut chart = ChartBuilder::on(panel)
             .caption(
-                format!("{scenario}: {label} RMS error (arcsec)"),
+                format!("{scenario}: {label} RMS error over the runs (arcsec, log scale)"),
                 ("sans-serif", 18),
             )
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(50)
-            .build_cartesian_2d(0.0..t_max, 0.0..y_max * 1.05)?;
+            .build_cartesian_2d(0.0..t_max, (y_min..y_max * 1.05).log_scale())?;
         chart.configure_mesh().x_desc("alignment time (s)").draw()?;
         for (i, (name, pts)) in curves.iter().enumerate() {
             let color = Palette99::pick(i).to_rgba();
             chart
                 .draw_series(LineSeries::new(
-                    pts.iter().map(|p| (p.0, p.1[angle].min(y_max * 1.05))),
+                    pts.iter()
+                        .map(|p| (p.0, p.1[angle].clamp(y_min, y_max * 1.05))),
                     color.stroke_width(2),
                 ))?
                 .label(name.clone())

@@ -5,7 +5,7 @@
 //! measurement at T_n and the filters stay well conditioned (§5.1, "Conditioning").
 
 use crate::earth::{one_minus_cos, one_minus_cos_minus_half_sq, x_minus_sin, Earth, OMEGA_IE};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use super::FirstVector;
 
@@ -93,6 +93,26 @@ impl Model {
             Model::TrigVelocity { .. } => [big, big, big, 10.0, 0.0],
             Model::TrigPosition { tn } => [big, big, big, 10.0 * tn, 10.0],
         }
+    }
+
+    /// For the exact models, A such that every axis's first three parameters are (C_{i0}^{b0} A)_i:
+    /// columns (g cL/ω^d)·s1 e_x, (g cL/ω^d)·s2 e_y, (g/ω^d)·s3 [cL, 0, sL] in i0, with d = 1 (velocity) or
+    /// 2 (position) and s_j the column normalisation. `None` for the truncated power basis.
+    pub fn rotation_coefficients(&self, earth: &Earth) -> Option<Matrix3<f64>> {
+        let (k, s) = match *self {
+            Model::PolyVelocity { .. } => return None,
+            Model::TrigVelocity { tn } => (earth.g / OMEGA_IE, trig_velocity(OMEGA_IE * tn)),
+            Model::TrigPosition { tn } => {
+                let s = trig_position(OMEGA_IE * tn);
+                (earth.g / (OMEGA_IE * OMEGA_IE), [s[0], s[1], s[2]])
+            }
+        };
+        let (sl, cl) = (earth.sin_lat(), earth.cos_lat());
+        Some(Matrix3::from_columns(&[
+            Vector3::x() * (k * cl * s[0]),
+            Vector3::y() * (k * cl * s[1]),
+            Vector3::new(cl, 0.0, sl) * (k * s[2]),
+        ]))
     }
 
     /// Regressor H(t), t since t0 in s.

@@ -8,7 +8,9 @@
 use super::basis::{Domain, MAX_PARAMS};
 
 /// Parameters plus up to three disturbance states.
-const MAX_STATES: usize = MAX_PARAMS + 3;
+const MAX_STATES: usize = MAX_PARAMS + 5;
+/// Disturbance states: tilt walk (≤ 3) and sway oscillator (2).
+const MAX_DIST: usize = 5;
 
 /// How the measurement-noise variance in the gain is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -45,6 +47,59 @@ pub struct Disturbance {
     pub vrw: f64,
     /// Specific-force magnitude that the tilt acts on, m/s² (g).
     pub g: f64,
+    /// Linear sway of the mooring, if modelled.
+    pub sway: Option<SwayBand>,
+}
+
+/// A moored ship's linear sway as a stationary second-order (band-pass) process per b0 axis:
+/// r̈ = −ω0² r − 2ζω0 ṙ + w, with stationary 1σ displacement σ_r. Its states let the filter tell the
+/// latest oscillation from the smooth Earth signal instead of fitting it (§2.3: the sway displacement
+/// is bounded and oscillatory).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SwayBand {
+    /// Centre period 2π/ω0, s.
+    pub period_s: f64,
+    /// Damping ratio ζ ∈ (0, 1): 0.5 spreads the band over roughly 0.6–1.8× the centre period.
+    pub damping: f64,
+    /// Stationary 1σ displacement, m.
+    pub displacement_m: f64,
+}
+
+impl SwayBand {
+    /// State transition and process noise of [r, ṙ] over dt (exact for the stationary process:
+    /// Q = Σ∞ − Φ Σ∞ Φᵀ with Σ∞ = diag(σ², ω0² σ²)).
+    fn discrete(&self, dt: f64) -> ([[f64; 2]; 2], [[f64; 2]; 2]) {
+        let w0 = std::f64::consts::TAU / self.period_s;
+        let z = self.damping.clamp(1e-3, 0.999);
+        let wd = w0 * (1.0 - z * z).sqrt();
+        let e = (-z * w0 * dt).exp();
+        let (s, c) = (wd * dt).sin_cos();
+        let phi = [
+            [e * (c + z * w0 / wd * s), e * s / wd],
+            [-e * w0 * w0 * s / wd, e * (c - z * w0 / wd * s)],
+        ];
+        let sig = [
+            self.displacement_m.powi(2),
+            (w0 * self.displacement_m).powi(2),
+        ];
+        let mut q = [[0.0; 2]; 2];
+        for a in 0..2 {
+            for b in 0..2 {
+                let pss: f64 = (0..2).map(|k| phi[a][k] * sig[k] * phi[b][k]).sum();
+                q[a][b] = if a == b { sig[a] } else { 0.0 } - pss;
+            }
+        }
+        (phi, q)
+    }
+
+    /// Stationary covariance diag(σ², ω0² σ²).
+    fn stationary(&self) -> [f64; 2] {
+        let w0 = std::f64::consts::TAU / self.period_s;
+        [
+            self.displacement_m.powi(2),
+            (w0 * self.displacement_m).powi(2),
+        ]
+    }
 }
 
 /// Snapshot of one axis's identification, enough to reconstruct and to propagate uncertainty.
@@ -57,7 +112,7 @@ pub struct AxisSnapshot {
     /// Parameter covariance P_i (upper-left n×n), in units of `noise_var`.
     pub p: [[f64; MAX_PARAMS]; MAX_PARAMS],
     /// Scale of `p`: the innovation variance for RLS and Λ for the adaptive law (whose P is relative to
-    /// them), 1 for the disturbance model (whose P is absolute).
+    /// them), 1 for the disturbance model and Sage–Husa (whose P is absolute).
     pub noise_var: f64,
 }
 
@@ -95,8 +150,8 @@ pub struct AxisFilter {
     k: u64,
     /// b^k, for the fading-memory weight.
     fading_pow: f64,
-    /// Disturbance: domain and the per-axis process noise densities (tilt, VRW).
-    disturbance: Option<(Domain, f64, f64)>,
+    /// Disturbance: domain and the per-axis process noise densities (tilt, VRW), and the sway band.
+    disturbance: Option<(Domain, f64, f64, Option<SwayBand>)>,
     last_t: f64,
 }
 
@@ -130,10 +185,25 @@ impl AxisFilter {
     /// Adds the tilt random-walk states for an axis of `domain` whose share of the tilt is `coupling`
     /// (1 − u_i² for the unit up direction u in b0; the tilt does not move the axis along gravity).
     pub fn with_disturbance(mut self, domain: Domain, d: &Disturbance, coupling: f64) -> Self {
-        self.dim = self.n + if domain == Domain::Position { 3 } else { 2 };
+        let tilt = self.tilt_states(domain);
+        self.dim = self.n + tilt + if d.sway.is_some() { 2 } else { 0 };
+        if let Some(band) = d.sway {
+            let sig = band.stationary();
+            self.p[self.n + tilt][self.n + tilt] = sig[0];
+            self.p[self.n + tilt + 1][self.n + tilt + 1] = sig[1];
+        }
         let q_tilt = (d.g * d.arw).powi(2) * coupling.clamp(0.0, 1.0);
-        self.disturbance = Some((domain, q_tilt, d.vrw * d.vrw));
+        self.disturbance = Some((domain, q_tilt, d.vrw * d.vrw, d.sway));
         self
+    }
+
+    /// Number of tilt random-walk states for a domain.
+    fn tilt_states(&self, domain: Domain) -> usize {
+        if domain == Domain::Position {
+            3
+        } else {
+            2
+        }
     }
 
     /// Whether this filter still needs its disturbance coupling (set at the first update).
@@ -144,7 +214,7 @@ impl AxisFilter {
     /// Propagates the disturbance states to time `t`: position [n, ṅ, m] with ṅ' = m + VRW·w, m' = gN·w;
     /// velocity [n, m] with n' = m + VRW·w.
     fn time_update(&mut self, t: f64) {
-        let Some((domain, qt, qv)) = self.disturbance else {
+        let Some((domain, qt, qv, sway)) = self.disturbance else {
             return;
         };
         let dt = t - self.last_t;
@@ -153,7 +223,7 @@ impl AxisFilter {
             return;
         }
         let o = self.n;
-        let (phi, q): ([[f64; 3]; 3], [[f64; 3]; 3]) = match domain {
+        let (phi3, q3): ([[f64; 3]; 3], [[f64; 3]; 3]) = match domain {
             Domain::Position => {
                 let (d2, d3, d4, d5) = (dt * dt, dt * dt * dt, dt.powi(4), dt.powi(5));
                 (
@@ -182,9 +252,24 @@ impl AxisFilter {
                 ],
             ),
         };
+        let tilt = self.tilt_states(domain);
+        let mut phi = [[0.0; MAX_DIST]; MAX_DIST];
+        let mut q = [[0.0; MAX_DIST]; MAX_DIST];
+        for a in 0..tilt {
+            phi[a][..tilt].copy_from_slice(&phi3[a][..tilt]);
+            q[a][..tilt].copy_from_slice(&q3[a][..tilt]);
+        }
+        if let Some(band) = sway {
+            let (ps, qs) = band.discrete(dt);
+            for a in 0..2 {
+                phi[tilt + a][tilt..tilt + 2].copy_from_slice(&ps[a]);
+                q[tilt + a][tilt..tilt + 2].copy_from_slice(&qs[a]);
+            }
+        }
         let m = self.dim - o;
         // x_d ← Φ x_d.
-        let xd: [f64; 3] = std::array::from_fn(|a| (0..m).map(|b| phi[a][b] * self.x[o + b]).sum());
+        let xd: [f64; MAX_DIST] =
+            std::array::from_fn(|a| (0..m).map(|b| phi[a][b] * self.x[o + b]).sum());
         self.x[o..o + m].copy_from_slice(&xd[..m]);
         // P ← Φ P Φᵀ + Q, with Φ the identity on the parameters.
         let mut pn = self.p;
@@ -214,8 +299,13 @@ impl AxisFilter {
         let (n, dim) = (self.n, self.dim);
         let mut hf = [0.0; MAX_STATES];
         hf[..n].copy_from_slice(&h[..n]);
-        if dim > n {
-            hf[n] = 1.0; // the measured axis carries the disturbance itself
+        if let Some((domain, _, _, sway)) = self.disturbance {
+            // The measured axis carries the tilt disturbance and the sway displacement (or velocity).
+            hf[n] = 1.0;
+            if sway.is_some() {
+                let tilt = self.tilt_states(domain);
+                hf[n + tilt + usize::from(domain == Domain::Velocity)] = 1.0;
+            }
         }
         let mut ph = [0.0; MAX_STATES];
         for a in 0..dim {
@@ -259,10 +349,11 @@ impl AxisFilter {
         for a in 0..self.n {
             p[a][..self.n].copy_from_slice(&self.p[a][..self.n]);
         }
-        let noise_var = match self.law {
-            NoiseLaw::Adaptive { .. } => self.lambda,
-            NoiseLaw::Fixed { .. } => self.innovation_var,
-            NoiseLaw::SageHusa { .. } => 1.0,
+        // With disturbance states the covariance is absolute; otherwise relative to the gain's R or Λ.
+        let noise_var = match (self.disturbance, self.law) {
+            (Some(_), _) | (None, NoiseLaw::SageHusa { .. }) => 1.0,
+            (None, NoiseLaw::Adaptive { .. }) => self.lambda,
+            (None, NoiseLaw::Fixed { .. }) => self.innovation_var,
         };
         AxisSnapshot {
             n: self.n,
@@ -330,14 +421,14 @@ mod tests {
         assert!((s.noise_var - 0.01).abs() < 2e-3, "{}", s.noise_var);
     }
 
-    /// With the disturbance model a pure integrated random walk is absorbed by the disturbance states,
-    /// leaving the constant parameter of a regressor that the walk cannot mimic.
+    /// With the disturbance model, noise-free data still give the exact parameter.
     #[test]
     fn disturbance_states_keep_a_noise_free_fit_exact() {
         let d = Disturbance {
             arw: 1e-6,
             vrw: 1e-5,
             g: 9.8,
+            sway: None,
         };
         let mut f = AxisFilter::new(1, &[1e3; MAX_PARAMS], NoiseLaw::SageHusa { r_min: 1e-8 })
             .with_disturbance(Domain::Velocity, &d, 1.0);
@@ -346,5 +437,29 @@ mod tests {
             f.update(t, &[t * t, 0.0, 0.0, 0.0, 0.0], 0.3 * t * t);
         }
         assert!((f.snapshot().x[0] - 0.3).abs() < 1e-9);
+    }
+
+    /// The sway band's discrete model: Φ → I as dt → 0, Q positive semi-definite, and the process stays
+    /// stationary (Φ Σ∞ Φᵀ + Q = Σ∞ by construction).
+    #[test]
+    fn sway_band_discretisation_is_stationary() {
+        let band = SwayBand {
+            period_s: 8.0,
+            damping: 0.7,
+            displacement_m: 0.1,
+        };
+        let (phi, q) = band.discrete(1e-9);
+        assert!(
+            (phi[0][0] - 1.0).abs() < 1e-8
+                && (phi[1][1] - 1.0).abs() < 1e-8
+                && phi[1][0].abs() < 1e-8
+        );
+        for dt in [0.1, 1.0, 10.0] {
+            let (_, q) = band.discrete(dt);
+            assert!(
+                q[0][0] >= 0.0 && q[1][1] >= 0.0 && q[0][0] * q[1][1] >= q[0][1] * q[1][0] - 1e-18
+            );
+        }
+        assert!(q[0][0].abs() < 1e-9);
     }
 }

@@ -8,9 +8,10 @@
 
 pub mod basis;
 pub mod filter;
+pub mod fusion;
 
 pub use basis::{Domain, Model, MAX_PARAMS};
-pub use filter::{AxisFilter, AxisSnapshot, Disturbance, NoiseLaw};
+pub use filter::{AxisFilter, AxisSnapshot, Disturbance, NoiseLaw, SwayBand};
 
 use crate::earth::Earth;
 use crate::triad::triad;
@@ -32,19 +33,36 @@ pub enum FirstVector {
 
 /// C_{b0}^{i0} from three axis snapshots, with 1σ uncertainties [pitch-like, roll-like, yaw-like] (rad).
 ///
-/// The σ are formal: each axis's parameter covariance P_i scaled by its innovation variance,
-/// propagated to the tilt of the first vector and the rotation of the second about it.
+/// The σ are formal: each axis's parameter covariance P_i (scaled by its innovation variance where P is
+/// relative), propagated to the tilt of the first vector and the rotation of the second about it.
+/// With `fused` (exact models only), the heading comes from the rotation-constrained fusion of the three
+/// axes ([`fusion::fuse`]) and the first vector still sets the level.
 pub fn reconstruct(
     model: &Model,
     earth: &Earth,
     axes: &[AxisSnapshot; 3],
     t2: f64,
     first: FirstVector,
+    fused: bool,
 ) -> Option<(Matrix3<f64>, Vector3<f64>)> {
     let pairs = model.pairs(earth, t2, first);
     let obs = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].dot_x(w));
     let (o1, o2) = (obs(&pairs.w1), obs(&pairs.w2));
     let c_b0_to_i0 = triad(&pairs.r1, &pairs.r2, &o1, &o2)?;
+    if let (true, Some(a)) = (fused, model.rotation_coefficients(earth)) {
+        let (c_i0_to_b0, cov) = fusion::fuse(axes, &a, &c_b0_to_i0.transpose())?;
+        let east = Vector3::y();
+        let c = triad(&pairs.r1, &east, &o1, &(c_i0_to_b0 * east))?;
+        // δ is a rotation in i0; project on the body's t0 right and forward axes and on up at t0.
+        let up0 = earth.f_i0(0.0).normalize();
+        let along = |d: Vector3<f64>| (d.transpose() * cov * d)[0].max(0.0).sqrt();
+        let sigma = Vector3::new(
+            along(c.column(0).into_owned()),
+            along(c.column(1).into_owned()),
+            along(up0),
+        );
+        return Some((c, sigma));
+    }
 
     // Formal uncertainty: independent axes, var(o_k)_i = w_kᵀ P_i w_k · s_i².
     let var = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].quadratic_form(w));

@@ -6,7 +6,6 @@
 //! The interval of a row is its time minus the previous row's; the first row takes the second's interval.
 
 use super::{FormatError, IoError};
-use crate::attitude::Euler;
 use crate::imu::{ImuSample, SampleKind};
 use nalgebra::Vector3;
 use std::io::{BufRead, Write};
@@ -28,7 +27,8 @@ pub struct ImuCsvReader<R: BufRead> {
     width: usize,
     /// A parsed row waiting for its interval: (line, t, gyro, accel).
     held: Option<Row>,
-    last: Option<(f64, f64)>,
+    /// Time of the previous row, s.
+    last: Option<f64>,
     failed: bool,
 }
 
@@ -126,10 +126,14 @@ impl<R: BufRead> ImuCsvReader<R> {
         }
     }
 
-    fn sample(&self, t: f64, dt: f64, gyro: Vector3<f64>, accel: Vector3<f64>) -> ImuSample {
+    /// The sample ending at `t` (s) after `previous` (s): times are taken to the nanosecond, the way a
+    /// sensor stream carries them (`t_ns`, `dt_ns`), so a file aligned offline and the same file
+    /// replayed through the daemon are the same numbers.
+    fn sample(&self, t: f64, previous: f64, gyro: Vector3<f64>, accel: Vector3<f64>) -> ImuSample {
+        let (t_ns, prev_ns) = (to_ns(t), to_ns(previous));
         ImuSample {
-            t,
-            dt,
+            t: t_ns / 1e9,
+            dt: (t_ns - prev_ns) / 1e9,
             kind: self.kind,
             gyro,
             accel,
@@ -163,8 +167,7 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
                     Some(Err(e)) => return Some(Err(e)),
                     Some(Ok(r)) => r,
                 };
-                let dt = second.1 - first.1;
-                if dt <= 0.0 {
+                if to_ns(second.1) <= to_ns(first.1) {
                     return Some(Err(format_error(
                         second.0,
                         Some("t"),
@@ -172,9 +175,12 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
                     )
                     .into()));
                 }
+                // The first row takes the second's interval.
+                let before_first = first.1 - (to_ns(second.1) - to_ns(first.1)) / 1e9;
+                let sample = self.sample(first.1, before_first, first.2, first.3);
                 self.held = Some(second);
-                self.last = Some((first.1, dt));
-                return Some(Ok(self.sample(first.1, dt, first.2, first.3)));
+                self.last = Some(first.1);
+                return Some(Ok(sample));
             }
             let row = match self.held.take() {
                 Some(r) => r,
@@ -183,9 +189,8 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
                     Err(e) => return Some(Err(e)),
                 },
             };
-            let (prev_t, _) = self.last?;
-            let dt = row.1 - prev_t;
-            if dt <= 0.0 {
+            let prev_t = self.last?;
+            if to_ns(row.1) <= to_ns(prev_t) {
                 return Some(Err(format_error(
                     row.0,
                     Some("t"),
@@ -193,14 +198,19 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
                 )
                 .into()));
             }
-            self.last = Some((row.1, dt));
-            Some(Ok(self.sample(row.1, dt, row.2, row.3)))
+            self.last = Some(row.1);
+            Some(Ok(self.sample(row.1, prev_t, row.2, row.3)))
         })();
         if matches!(result, Some(Err(_))) {
             self.failed = true;
         }
         result
     }
+}
+
+/// Seconds to whole nanoseconds (as f64, exact below 2^53 ns ≈ 104 days).
+fn to_ns(t: f64) -> f64 {
+    (t * 1e9).round()
 }
 
 fn format_error(line: usize, column: Option<&str>, message: &str) -> FormatError {
@@ -238,19 +248,6 @@ pub fn write_imu_csv<W: Write>(
     w.flush()
 }
 
-/// Writes the truth CSV `t,pitch_deg,roll_deg,yaw_deg`.
-pub fn write_truth_csv<W: Write>(
-    mut w: W,
-    rows: impl IntoIterator<Item = (f64, Euler)>,
-) -> std::io::Result<()> {
-    writeln!(w, "t,pitch_deg,roll_deg,yaw_deg")?;
-    for (t, att) in rows {
-        let d = att.map(f64::to_degrees);
-        writeln!(w, "{t},{},{},{}", d[0], d[1], d[2])?;
-    }
-    w.flush()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -267,7 +264,7 @@ mod tests {
         assert_eq!(s[0].kind, SampleKind::Increment);
         assert_eq!(s[1].gyro, Vector3::new(4.0, 5.0, 6.0));
         assert_eq!(s[1].accel, Vector3::new(1.0, 2.0, 3.0));
-        assert!((s[0].dt - 0.01).abs() < 1e-15 && (s[1].dt - 0.01).abs() < 1e-15);
+        assert_eq!((s[0].t, s[0].dt, s[1].t, s[1].dt), (0.01, 0.01, 0.02, 0.01));
     }
 
     #[test]

@@ -1,11 +1,14 @@
-//! File formats, kept apart from the maths: the IMU CSV (read and write), the attitude CSV, the truth CSV.
+//! File formats, kept apart from the maths: the IMU CSV (read and write), the attitude CSV, the truth CSV,
+//! and binary recordings.
 
 mod attitude_csv;
 mod imu_csv;
 pub mod recording;
+mod truth_csv;
 
 pub use attitude_csv::{read_attitude_csv, AttitudeRow, AttitudeWriter};
-pub use imu_csv::{write_imu_csv, write_truth_csv, ImuCsvReader};
+pub use imu_csv::{write_imu_csv, ImuCsvReader};
+pub use truth_csv::{read_truth_csv, write_truth_csv};
 
 /// A malformed input, located by line (1-based) and column.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

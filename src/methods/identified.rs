@@ -1,7 +1,7 @@
 //! Identification methods: per-axis parameter filters, then TRIAD on the reconstructed dual vector.
 //! `rls`, `akf` and `pkf` are configurations of this one solver.
 
-use super::SensorNoise;
+use super::MethodOptions;
 use super::{estimate_from, Estimate, Solver};
 use crate::earth::Earth;
 use crate::identification::{reconstruct, AxisSnapshot, Disturbance, FirstVector, Model, NoiseLaw};
@@ -23,6 +23,8 @@ pub struct IdentificationConfig {
     pub disturbance: Option<Disturbance>,
     /// Measurement-update interval of the axis filters, s (0 = every epoch).
     pub interval_s: f64,
+    /// Heading from the rotation-constrained fusion of the three axes (exact models only).
+    pub fused: bool,
 }
 
 impl IdentificationConfig {
@@ -35,6 +37,7 @@ impl IdentificationConfig {
             first: FirstVector::Half,
             disturbance: None,
             interval_s: 0.0,
+            fused: false,
         }
     }
 
@@ -51,25 +54,30 @@ impl IdentificationConfig {
             first,
             disturbance: None,
             interval_s: 0.0,
+            fused: false,
         }
     }
 
     /// `pkf` (our variant): a Kalman filter on apparent POSITION with the exact trigonometric basis and
     /// the sway offset terms (eq. 16), the tilt random walk of C_b^{b0} as disturbance states (from the
-    /// gyro ARW and accelerometer VRW), a fixed white variance `r` (m²) for unmodelled sway displacement,
-    /// measurement updates every `interval_s`, and the first vector at the current time.
-    pub fn pkf(tn: f64, noise: SensorNoise, g: f64, r: f64, interval_s: f64) -> Self {
+    /// gyro ARW and accelerometer VRW), the linear sway as a band-pass disturbance (`pkf_sway`), a fixed
+    /// white variance `pkf_r` (m²) for what neither models,
+    /// measurement updates every `pkf_interval_s`, the heading from the rotation-constrained fusion of the
+    /// three axes, and the level from the modelled specific force at the current time.
+    pub fn pkf(opts: &MethodOptions, g: f64) -> Self {
         IdentificationConfig {
             name: "pkf",
-            model: Model::TrigPosition { tn },
-            law: NoiseLaw::Fixed { r },
+            model: Model::TrigPosition { tn: opts.tn },
+            law: NoiseLaw::Fixed { r: opts.pkf_r },
             first: FirstVector::Current,
             disturbance: Some(Disturbance {
-                arw: noise.arw,
-                vrw: noise.vrw,
+                arw: opts.noise.arw,
+                vrw: opts.noise.vrw,
                 g,
+                sway: opts.pkf_sway,
             }),
-            interval_s,
+            interval_s: opts.pkf_interval_s,
+            fused: true,
         }
     }
 }
@@ -116,6 +124,7 @@ impl Solver for Identified {
             axes,
             epoch.t,
             self.config.first,
+            self.config.fused,
         )?;
         Some(estimate_from(&self.earth, epoch, &c, sigma))
     }

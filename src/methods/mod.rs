@@ -16,7 +16,9 @@ pub use oba::Oba;
 pub use trad::Traditional;
 
 use crate::earth::{Earth, OMEGA_IE};
-use crate::identification::{AxisFilter, AxisSnapshot, Disturbance, Domain, FirstVector, Model};
+use crate::identification::{
+    AxisFilter, AxisSnapshot, Disturbance, Domain, FirstVector, Model, SwayBand,
+};
 use crate::imu::{ImuSample, SampleError};
 use crate::mechanisation::{Epoch, Mechanisation, SubsampleError};
 use nalgebra::{Matrix3, Vector3};
@@ -182,6 +184,8 @@ pub struct MethodOptions {
     pub pkf_r: f64,
     /// `pkf`: measurement-update interval of its axis filters, s.
     pub pkf_interval_s: f64,
+    /// `pkf`: the mooring's linear sway band (None: not modelled).
+    pub pkf_sway: Option<SwayBand>,
 }
 
 impl Default for MethodOptions {
@@ -201,6 +205,13 @@ impl Default for MethodOptions {
             },
             pkf_r: 0.01,
             pkf_interval_s: 1.0,
+            // Centre of the typical 5–15 s mooring band, damped broadly (ζ = 0.7) so the band is not a
+            // guess at one period; 0.1 m displacement. Sensitivity: README, "Accuracy".
+            pkf_sway: Some(SwayBand {
+                period_s: 8.0,
+                damping: 0.7,
+                displacement_m: 0.1,
+            }),
         }
     }
 }
@@ -240,10 +251,13 @@ pub fn build(name: &str, opts: &MethodOptions) -> Result<Stages, MethodError> {
         && opts.pkf_r > 0.0
         && opts.pkf_interval_s >= 0.0
         && opts.noise.arw >= 0.0
-        && opts.noise.vrw >= 0.0)
+        && opts.noise.vrw >= 0.0
+        && opts.pkf_sway.is_none_or(|b| {
+            b.period_s > 0.0 && b.damping > 0.0 && b.damping < 1.0 && b.displacement_m > 0.0
+        }))
     {
         return Err(MethodError::Invalid(format!(
-            "need tn > 0, start_s >= 0, |latitude| < 89°, pkf_r > 0, pkf_interval_s >= 0, noise >= 0; got {opts:?}"
+            "need tn > 0, start_s >= 0, |latitude| < 89°, pkf_r > 0, pkf_interval_s >= 0, noise >= 0, sway period > 0, 0 < damping < 1, displacement > 0; got {opts:?}"
         )));
     }
     let mechanisation = Mechanisation::new(opts.subsamples)?;
@@ -273,13 +287,7 @@ pub fn build(name: &str, opts: &MethodOptions) -> Result<Stages, MethodError> {
             opts.akf_lambda0,
             opts.akf_first,
         )),
-        "pkf" => identified(IdentificationConfig::pkf(
-            opts.tn,
-            opts.noise,
-            earth.g,
-            opts.pkf_r,
-            opts.pkf_interval_s,
-        )),
+        "pkf" => identified(IdentificationConfig::pkf(opts, earth.g)),
         other => return Err(MethodError::Unknown(other.to_string())),
     };
     Ok(Stages {

@@ -1,0 +1,178 @@
+//! `sensor-replay`: play IMU data into `P/imu` (from a CSV, a recording or the simulator), or
+//! record a live `P/imu` stream into a recording.
+//!
+//! ```text
+//! sensor-replay play --input IMU.csv|FILE.bin [--speed 1|N|max] [--service-prefix P]
+//! sensor-replay play --scenario NAME [--duration S] [--seed N] [--speed 1|N|max]
+//! sensor-replay record --service-prefix P --out FILE.bin [--count N] [--duration-s S]
+//! ```
+
+mod play;
+mod record;
+mod source;
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Args, Parser, Subcommand};
+use sins_align::io::recording::Site;
+use sins_align_client::DEFAULT_PREFIX;
+use tracing_subscriber::EnvFilter;
+
+use crate::play::Speed;
+
+/// Replay or record the IMU stream of the sins-align alignment service (iceoryx2).
+#[derive(Debug, Parser)]
+#[command(name = "sensor-replay", version)]
+struct Cli {
+    /// Service prefix P: samples go to (or come from) P/imu.
+    #[arg(long, global = true, value_name = "P", default_value = DEFAULT_PREFIX)]
+    service_prefix: String,
+
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Publish samples on P/imu paced by their timestamps; prints a summary line at the end.
+    Play(PlayArgs),
+    /// Record P/imu into a recording until --count, --duration-s or SIGINT/SIGTERM.
+    Record(RecordArgs),
+}
+
+#[derive(Debug, Args)]
+#[group(id = "source", required = true, multiple = false)]
+struct SourceArgs {
+    /// IMU CSV (see `sins-align simulate`) or a recording made by `sensor-replay record`
+    /// (recognised by its magic bytes).
+    #[arg(long, value_name = "IMU.csv|FILE.bin")]
+    input: Option<PathBuf>,
+    /// Generate the samples with the simulator: static, sway, sway-linear, sway-heavy.
+    #[arg(long, value_name = "NAME")]
+    scenario: Option<String>,
+}
+
+#[derive(Debug, Args)]
+struct PlayArgs {
+    #[command(flatten)]
+    source: SourceArgs,
+    /// With --scenario: length of the run, s (default: the scenario's 600 s).
+    #[arg(long, value_name = "S", requires = "scenario")]
+    duration: Option<f64>,
+    /// With --scenario: noise seed.
+    #[arg(long, value_name = "N", default_value_t = 1, requires = "scenario")]
+    seed: u64,
+    /// 1 = real time, N = N times faster, max = as fast as alignd answers.
+    #[arg(long, value_name = "1|N|max", default_value = "1")]
+    speed: Speed,
+    /// Wait at most this long for subscribers on P/imu before sending, s.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    wait_subscriber_s: f64,
+    /// Subscribers on P/imu to wait for (e.g. 2 for alignd plus a recorder).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    min_subscribers: usize,
+    /// Most samples sent but not yet answered by alignd on P/attitude (flow control; keep it
+    /// below the P/imu subscriber buffer of 4096).
+    #[arg(long, value_name = "N", default_value_t = 2048, value_parser = clap::value_parser!(u64).range(1..))]
+    max_in_flight: u64,
+    /// Fail if alignd answers nothing for this long while the window is full, s.
+    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    answer_timeout_s: f64,
+}
+
+#[derive(Debug, Args)]
+struct RecordArgs {
+    /// The recording to write.
+    #[arg(long, value_name = "FILE.bin")]
+    out: PathBuf,
+    /// Stop after N samples.
+    #[arg(long, value_name = "N")]
+    count: Option<u64>,
+    /// Stop after S seconds.
+    #[arg(long, value_name = "S")]
+    duration_s: Option<f64>,
+    /// Site latitude for the header, deg (default: unknown, NaN).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true, default_value_t = f64::NAN)]
+    latitude: f64,
+    /// Site height for the header, m (default: unknown, NaN).
+    #[arg(long, value_name = "M", allow_hyphen_values = true, default_value_t = f64::NAN)]
+    height: f64,
+    /// Site description for the header.
+    #[arg(long, value_name = "TEXT", default_value = "")]
+    site: String,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let _ = writeln!(std::io::stderr(), "sensor-replay: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn seconds(what: &str, s: f64) -> anyhow::Result<Duration> {
+    Duration::try_from_secs_f64(s).map_err(|e| anyhow::anyhow!("{what} = {s} s: {e}"))
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let prefix = cli.service_prefix;
+    match cli.command {
+        Command::Play(args) => {
+            let samples = match (&args.source.input, &args.source.scenario) {
+                (Some(path), _) => source::from_file(path)?,
+                (None, Some(name)) => source::from_scenario(name, args.duration, args.seed)?,
+                (None, None) => anyhow::bail!("give --input or --scenario"),
+            };
+            let options = play::Options {
+                prefix,
+                speed: args.speed,
+                wait_subscriber: seconds("--wait-subscriber-s", args.wait_subscriber_s)?,
+                min_subscribers: args.min_subscribers,
+                max_in_flight: args.max_in_flight,
+                answer_timeout: seconds("--answer-timeout-s", args.answer_timeout_s)?,
+            };
+            let summary = play::play(&samples, &options)?;
+            writeln!(std::io::stdout(), "{}", summary.line())?;
+            Ok(())
+        }
+        Command::Record(args) => {
+            let options = record::Options {
+                prefix,
+                out: args.out,
+                count: args.count,
+                duration: args
+                    .duration_s
+                    .map(|s| seconds("--duration-s", s))
+                    .transpose()?,
+                site: Site {
+                    latitude_deg: args.latitude,
+                    height_m: args.height,
+                    text: args.site,
+                },
+            };
+            let summary = record::record(&options)?;
+            writeln!(
+                std::io::stdout(),
+                "sensor-replay: recorded {} samples into {} in {:.3} s, lost {} (sequence gaps), skipped {} (unknown layout or kind)",
+                summary.recorded,
+                options.out.display(),
+                summary.duration.as_secs_f64(),
+                summary.lost,
+                summary.skipped
+            )?;
+            Ok(())
+        }
+    }
+}

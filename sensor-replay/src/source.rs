@@ -1,0 +1,174 @@
+//! Where the replayed samples come from: an IMU CSV, a recording, or the simulator. All of them
+//! are loaded and converted up front, so a bad row fails before the first sample is sent.
+
+use std::fs::File;
+use std::io::{BufReader, Read};
+use std::path::Path;
+
+use anyhow::{bail, Context};
+use sins_align::io::recording::{read_imu_recording, ImuRecord, MAGIC};
+use sins_align::io::ImuCsvReader;
+use sins_align::sim::{Scenario, Simulator};
+use sins_align::{ImuSample, SampleKind};
+
+/// The wire type published on `P/imu`.
+pub type WireImu = sins_align_client::ImuSample;
+
+/// The wire code of a library sample kind.
+pub fn wire_kind(kind: SampleKind) -> sins_align_client::SampleKind {
+    match kind {
+        SampleKind::Rate => sins_align_client::SampleKind::Rate,
+        SampleKind::Increment => sins_align_client::SampleKind::Increment,
+    }
+}
+
+/// The library kind of a wire kind.
+pub fn library_kind(kind: sins_align_client::SampleKind) -> SampleKind {
+    match kind {
+        sins_align_client::SampleKind::Rate => SampleKind::Rate,
+        sins_align_client::SampleKind::Increment => SampleKind::Increment,
+    }
+}
+
+/// Seconds to integer ns, `(s * 1e9).round()`, for a finite, non-negative time below 2^64 ns.
+fn to_ns(seconds: f64) -> Option<u64> {
+    let ns = (seconds * 1e9).round();
+    // 2^64 as f64 is exact; every f64 below it converts without saturation.
+    (0.0..18_446_744_073_709_551_616.0)
+        .contains(&ns)
+        .then_some(ns as u64)
+}
+
+/// The wire sample with `seq`, `t_ns = (t * 1e9).round()`, `dt_ns = (dt * 1e9).round()`.
+pub fn to_wire(seq: u64, s: &ImuSample) -> anyhow::Result<WireImu> {
+    let Some(t_ns) = to_ns(s.t) else {
+        bail!("sample {seq}: t = {} s is not a time in ns >= 0", s.t);
+    };
+    let dt_ns = match to_ns(s.dt) {
+        Some(ns) if ns > 0 => ns,
+        _ => bail!(
+            "sample {seq} (t = {} s): dt = {} s is not a positive interval in ns",
+            s.t,
+            s.dt
+        ),
+    };
+    Ok(WireImu::new(
+        wire_kind(s.kind),
+        seq,
+        t_ns,
+        dt_ns,
+        s.gyro.into(),
+        s.accel.into(),
+    ))
+}
+
+/// The wire sample of a recorded one, exactly (same `seq`, `t_ns`, `dt_ns`, values).
+pub fn record_to_wire(r: &ImuRecord) -> WireImu {
+    WireImu::new(wire_kind(r.kind), r.seq, r.t_ns, r.dt_ns, r.gyro, r.accel)
+}
+
+/// Loads `path`: a recording if it starts with the recording magic, an IMU CSV otherwise.
+pub fn from_file(path: &Path) -> anyhow::Result<Vec<WireImu>> {
+    let open = || File::open(path).with_context(|| format!("opening {}", path.display()));
+    let mut head = [0u8; MAGIC.len()];
+    let n = open()?
+        .read(&mut head)
+        .with_context(|| format!("reading {}", path.display()))?;
+    if head[..n] == MAGIC {
+        let (_, records) = read_imu_recording(BufReader::new(open()?))
+            .with_context(|| format!("reading recording {}", path.display()))?;
+        Ok(records.iter().map(record_to_wire).collect())
+    } else {
+        let reader = ImuCsvReader::new(BufReader::new(open()?))
+            .with_context(|| format!("reading IMU CSV {}", path.display()))?;
+        reader
+            .enumerate()
+            .map(|(k, sample)| {
+                let sample =
+                    sample.with_context(|| format!("reading IMU CSV {}", path.display()))?;
+                to_wire(k as u64, &sample).with_context(|| format!("IMU CSV {}", path.display()))
+            })
+            .collect()
+    }
+}
+
+/// Simulates scenario `name` (see `sins-align simulate`), optionally shortened or lengthened
+/// to `duration_s`, with noise seed `seed`.
+pub fn from_scenario(
+    name: &str,
+    duration_s: Option<f64>,
+    seed: u64,
+) -> anyhow::Result<Vec<WireImu>> {
+    let mut scenario = Scenario::by_name(name)?;
+    if let Some(duration) = duration_s {
+        scenario.duration_s = duration;
+    }
+    let simulator = Simulator::new(&scenario, seed).with_context(|| format!("scenario {name}"))?;
+    simulator
+        .enumerate()
+        .map(|(k, s)| to_wire(k as u64, &s))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    #[test]
+    fn seconds_become_rounded_ns() {
+        assert_eq!(to_ns(0.005), Some(5_000_000));
+        assert_eq!(to_ns(3.0 * 0.005), Some(15_000_000));
+        assert_eq!(to_ns(0.0), Some(0));
+        assert_eq!(to_ns(-1e-3), None);
+        assert_eq!(to_ns(f64::NAN), None);
+        assert_eq!(to_ns(1e11), None);
+    }
+
+    #[test]
+    fn csv_and_simulator_samples_map_to_the_same_wire_samples() {
+        let dir = std::env::temp_dir().join(format!("sensor-replay-source-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("imu.csv");
+        let mut scenario = Scenario::by_name("sway").unwrap();
+        scenario.duration_s = 2.0;
+        let samples: Vec<_> = Simulator::new(&scenario, 3).unwrap().collect();
+        sins_align::io::write_imu_csv(
+            File::create(&path).unwrap(),
+            &[],
+            SampleKind::Increment,
+            samples.clone(),
+        )
+        .unwrap();
+        let from_csv = from_file(&path).unwrap();
+        let simulated = from_scenario("sway", Some(2.0), 3).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(from_csv.len(), 400);
+        assert_eq!(from_csv, simulated);
+        for (k, w) in simulated.iter().enumerate() {
+            assert_eq!(
+                (w.seq, w.t_ns, w.dt_ns),
+                (k as u64, (k as u64 + 1) * 5_000_000, 5_000_000)
+            );
+        }
+    }
+
+    #[test]
+    fn bad_times_are_errors_naming_the_sample() {
+        let s = ImuSample {
+            t: -0.5,
+            dt: 0.005,
+            kind: SampleKind::Rate,
+            gyro: Vector3::zeros(),
+            accel: Vector3::zeros(),
+        };
+        let err = to_wire(7, &s).unwrap_err().to_string();
+        assert!(err.contains("sample 7") && err.contains("-0.5"), "{err}");
+        let s = ImuSample {
+            t: 1.0,
+            dt: 0.0,
+            ..s
+        };
+        assert!(to_wire(8, &s).unwrap_err().to_string().contains("dt = 0"));
+    }
+}

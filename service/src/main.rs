@@ -1,0 +1,160 @@
+//! `alignd`: the SINS coarse-alignment daemon. Subscribes to `P/imu`, publishes one attitude
+//! answer per accepted IMU sample on `P/attitude` and the counters on `P/status` about once a
+//! second, restarts on request (`P/control`).
+//!
+//! This file only parses the command line and wires the modules together:
+//! [`config`] (every parameter), [`pipeline`] (the threads and queues), [`ingest`] (input
+//! validation), [`publish`] (answers, status, recording).
+
+mod config;
+mod ingest;
+mod pipeline;
+mod publish;
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use sins_align::io::recording::Site;
+use tracing::info;
+use tracing_subscriber::EnvFilter;
+
+use crate::config::Config;
+
+/// SINS inertial-frame coarse alignment served over iceoryx2.
+#[derive(Debug, Parser)]
+#[command(name = "alignd", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run the daemon until SIGINT or SIGTERM (exit 0 after draining the pipeline).
+    Run(RunArgs),
+    /// Print the default configuration as commented TOML.
+    PrintConfig,
+}
+
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// TOML configuration (see `alignd print-config`); flags override its values.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Latitude of the site, deg (north positive).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    latitude: Option<f64>,
+    /// Alignment method (see `sins-align methods`).
+    #[arg(long, value_name = "M")]
+    method: Option<String>,
+    /// Service prefix P: P/imu, P/attitude, P/status, P/control.
+    #[arg(long, value_name = "P")]
+    service_prefix: Option<String>,
+    /// Run the three per-axis identifications on three worker threads.
+    #[arg(long)]
+    parallel_axes: bool,
+    /// Record every published attitude sample into this file.
+    #[arg(long, value_name = "FILE.bin")]
+    record_attitude: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .with_thread_names(true)
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let _ = writeln!(std::io::stderr(), "alignd: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::PrintConfig => {
+            print!("{}", Config::default().to_commented_toml()?);
+            Ok(())
+        }
+        Command::Run(args) => serve(configure(args)?),
+    }
+}
+
+/// The file (or the defaults), then the flags.
+fn configure(args: RunArgs) -> anyhow::Result<Config> {
+    let mut config = match &args.config {
+        Some(path) => Config::from_file(path)?,
+        None => Config::default(),
+    };
+    if let Some(latitude) = args.latitude {
+        config.site.latitude_deg = latitude;
+    }
+    if let Some(method) = args.method {
+        config.method.name = method;
+    }
+    if let Some(prefix) = args.service_prefix {
+        config.service.prefix = prefix;
+    }
+    config.pipeline.parallel_axes |= args.parallel_axes;
+    if let Some(path) = args.record_attitude {
+        config.record.attitude = Some(path);
+    }
+    config.validate().context("invalid configuration")?;
+    Ok(config)
+}
+
+fn serve(config: Config) -> anyhow::Result<()> {
+    let prefix = config.service.prefix.clone();
+    let settings = pipeline::Settings {
+        method: pipeline::Method {
+            name: config.method.name.clone(),
+            options: config.method_options(),
+        },
+        parallel_axes: config.pipeline.parallel_axes,
+        queue_capacity: config.pipeline.queue_capacity,
+    };
+    let ingest = ingest::Settings {
+        prefix: prefix.clone(),
+        limits: ingest::Limits::new(&config.validation),
+        status_interval: Duration::from_secs_f64(config.status.interval_s),
+    };
+    let publish = publish::Settings {
+        prefix: prefix.clone(),
+        method: config.method.name.clone(),
+        policy: config.aligned,
+        record: config.record.attitude.clone(),
+        site: Site {
+            latitude_deg: config.site.latitude_deg,
+            height_m: config.site.height_m,
+            text: config.site.name.clone(),
+        },
+        rate_hz: 1.0 / config.validation.sample_interval_s,
+    };
+    info!(
+        prefix,
+        method = config.method.name,
+        latitude_deg = config.site.latitude_deg,
+        parallel_axes = config.pipeline.parallel_axes,
+        "alignd starting"
+    );
+    // Load iceoryx2's global config once, here: the stage threads would otherwise race to do
+    // it and log a misleading "Using config file" next to "No config file was loaded".
+    iceoryx2::config::Config::global_config();
+    pipeline::run(
+        &settings,
+        |out| ingest::serve(&ingest, out),
+        |input| publish::serve(&publish, input),
+    )?;
+    info!("alignd stopped cleanly");
+    Ok(())
+}

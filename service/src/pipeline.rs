@@ -1,0 +1,632 @@
+//! The daemon's pipeline, in one place.
+//!
+//! ```text
+//!            ┌────────┐  q  ┌───────────────┐  q  ┌──────┐  q  ┌───────┐  q  ┌─────────┐
+//!  P/imu ──▶ │ ingest │ ──▶ │ mechanisation │ ──▶ │ axes │ ──▶ │ solve │ ──▶ │ publish │ ──▶ P/attitude
+//!            └────────┘     └───────────────┘     └──────┘     └───────┘     └─────────┘ ──▶ P/status
+//!  P/control ──┘ validate,    b0 epochs         inline, or          C_b^n,     state, NaN
+//!               count, gaps   (Mechanisation)   --parallel-axes:    σ          before the first
+//!                                                ├▶ axis 0 ┐                  estimate, latency,
+//!                                                ├▶ axis 1 ┤ workers,         recording
+//!                                                └▶ axis 2 ┘ one AxisStage each
+//! ```
+//!
+//! Each box is a thread; `q` is a bounded crossbeam channel of `queue_capacity` messages. A full
+//! queue blocks the stage before it (backpressure), so nothing is dropped inside the daemon;
+//! when the ingest stage itself falls behind, iceoryx2's safe overflow drops the oldest IMU
+//! samples, which the ingest stage counts from the sequence gaps.
+//!
+//! Three kinds of message flow through every stage, in order ([`Msg`]): one per accepted IMU
+//! sample (so every accepted sample gets exactly one attitude answer), restart markers (each
+//! stage resets its part of the method when the marker passes, so all stages restart at the
+//! same sample) and counter snapshots (the publish stage turns each into one `P/status`).
+//!
+//! The three method stages run exactly the code of [`Stages::push`](sins_align::Aligner::push)
+//! followed by [`estimate`](sins_align::Aligner::estimate) (mechanisation, then each axis, then
+//! the solver), so the daemon's numbers are bit-identical to the offline tool's on the same
+//! samples, with or without parallel axes (see the tests below).
+//!
+//! The stages end in order when the ingest stage ends (SIGINT/SIGTERM): each one drains its
+//! queue, then closes the next.
+
+use std::thread;
+
+use crossbeam::channel::{bounded, Receiver, Sender};
+use sins_align::identification::AxisSnapshot;
+use sins_align::mechanisation::Epoch;
+use sins_align::methods::{AxisStage, Stages};
+use sins_align::{build, Estimate, ImuSample, MethodOptions};
+use tracing::warn;
+
+use crate::ingest::{Counters, RestartCause};
+
+/// What flows between two stages.
+#[derive(Debug, Clone)]
+pub enum Msg<T> {
+    /// One accepted IMU sample, at the stage's level of processing.
+    Sample(T),
+    /// Restart the alignment before the next sample.
+    Restart(RestartCause),
+    /// The ingest counters at this point of the stream.
+    Status(Counters),
+}
+
+/// The identity of an IMU sample on the wire, echoed in its attitude answer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SampleId {
+    /// The sample's `seq`.
+    pub seq: u64,
+    /// The sample's `t_ns`.
+    pub t_ns: u64,
+    /// The sample's `send_ns` (publisher's `CLOCK_MONOTONIC`).
+    pub send_ns: u64,
+}
+
+/// Ingest → mechanisation.
+#[derive(Debug, Clone)]
+pub struct Accepted {
+    /// Wire identity.
+    pub id: SampleId,
+    /// The validated library sample (`t = t_ns / 1e9` s).
+    pub sample: ImuSample,
+}
+
+/// Mechanisation → axes.
+#[derive(Debug, Clone)]
+pub struct Mechanised {
+    id: SampleId,
+    elapsed_s: f64,
+    /// `None` while a multi-sub-sample update is incomplete.
+    epoch: Option<Epoch>,
+}
+
+/// Axes → solve.
+#[derive(Debug, Clone)]
+pub struct Identified {
+    id: SampleId,
+    elapsed_s: f64,
+    epoch: Option<Epoch>,
+    axes: Option<[AxisSnapshot; 3]>,
+}
+
+/// Solve → publish: the answer to one IMU sample.
+#[derive(Debug, Clone)]
+pub struct Solved {
+    /// Wire identity of the IMU sample.
+    pub id: SampleId,
+    /// Time since the start of the first sample of the current alignment, s.
+    pub elapsed_s: f64,
+    /// The current estimate, `None` before the first one (start time) or right after a restart.
+    pub estimate: Option<Estimate>,
+}
+
+/// Into the pipeline.
+pub type Input = Msg<Accepted>;
+/// Out of the pipeline.
+pub type Output = Msg<Solved>;
+
+/// The next stage has ended; the stage that sees this ends too. Not a root cause by itself.
+#[derive(Debug, thiserror::Error)]
+#[error("the next pipeline stage has ended")]
+pub struct Disconnected;
+
+/// Sends or fails with [`Disconnected`] (blocks while the queue is full: backpressure).
+pub fn send<T>(out: &Sender<T>, msg: T) -> Result<(), Disconnected> {
+    out.send(msg).map_err(|_| Disconnected)
+}
+
+/// The method, buildable again for every restart.
+#[derive(Debug, Clone)]
+pub struct Method {
+    /// Method name.
+    pub name: String,
+    /// Options, latitude and height included.
+    pub options: MethodOptions,
+}
+
+impl Method {
+    fn build(&self) -> anyhow::Result<Stages> {
+        Ok(build(&self.name, &self.options)?)
+    }
+}
+
+/// Pipeline settings.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// The method.
+    pub method: Method,
+    /// Per-axis identification on three worker threads.
+    pub parallel_axes: bool,
+    /// Capacity of each queue, messages (at least 1).
+    pub queue_capacity: usize,
+}
+
+/// Runs the pipeline until `source` returns and everything it sent has left `sink`.
+///
+/// `source` and `sink` run on their own threads (the IPC ports are `!Send`, so they create
+/// them there). Returns the first stage failure that is not just a consequence of another
+/// stage ending; the others are logged.
+pub fn run<Src, Snk>(settings: &Settings, source: Src, sink: Snk) -> anyhow::Result<()>
+where
+    Src: FnOnce(Sender<Input>) -> anyhow::Result<()> + Send,
+    Snk: FnOnce(Receiver<Output>) -> anyhow::Result<()> + Send,
+{
+    let capacity = settings.queue_capacity.max(1);
+    let (input_tx, input_rx) = bounded::<Input>(capacity);
+    let (mech_tx, mech_rx) = bounded::<Msg<Mechanised>>(capacity);
+    let (axes_tx, axes_rx) = bounded::<Msg<Identified>>(capacity);
+    let (solved_tx, solved_rx) = bounded::<Output>(capacity);
+    let method = &settings.method;
+    let parallel = settings.parallel_axes;
+
+    let results = thread::scope(|scope| {
+        [
+            spawn_stage(scope, "ingest", move || source(input_tx)),
+            spawn_stage(scope, "mechanisation", move || {
+                mechanise(method, input_rx, mech_tx)
+            }),
+            spawn_stage(scope, "axes", move || {
+                identify(method, parallel, capacity, mech_rx, axes_tx)
+            }),
+            spawn_stage(scope, "solve", move || solve(method, axes_rx, solved_tx)),
+            spawn_stage(scope, "publish", move || sink(solved_rx)),
+        ]
+        .into_iter()
+        .map(|spawned| match spawned {
+            Ok((name, handle)) => (
+                name,
+                handle
+                    .join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("the {name} thread panicked"))),
+            ),
+            Err(e) => (
+                "spawn",
+                Err(anyhow::anyhow!("cannot start a pipeline thread: {e}")),
+            ),
+        })
+        .collect::<Vec<_>>()
+    });
+    let mut first = None;
+    for (stage, result) in results {
+        match result {
+            Ok(()) => {}
+            Err(e) if e.is::<Disconnected>() => {}
+            Err(e) if first.is_none() => first = Some(e.context(format!("{stage} stage"))),
+            Err(e) => warn!("{stage} stage also failed: {e:#}"),
+        }
+    }
+    first.map_or(Ok(()), Err)
+}
+
+type StageHandle<'scope> = thread::ScopedJoinHandle<'scope, anyhow::Result<()>>;
+
+/// Starts one stage on a named thread (`alignd-<name>`, shown in the logs).
+fn spawn_stage<'scope>(
+    scope: &'scope thread::Scope<'scope, '_>,
+    name: &'static str,
+    stage: impl FnOnce() -> anyhow::Result<()> + Send + 'scope,
+) -> std::io::Result<(&'static str, StageHandle<'scope>)> {
+    thread::Builder::new()
+        .name(format!("alignd-{name}"))
+        .spawn_scoped(scope, stage)
+        .map(|handle| (name, handle))
+}
+
+/// Mechanisation stage: IMU samples → b0 epochs.
+fn mechanise(
+    method: &Method,
+    input: Receiver<Input>,
+    out: Sender<Msg<Mechanised>>,
+) -> anyhow::Result<()> {
+    let mut mech = method.build()?.mechanisation;
+    for msg in input {
+        let msg = match msg {
+            Msg::Sample(Accepted { id, sample }) => match mech.push(&sample) {
+                Ok(epoch) => {
+                    let start = mech.start_time().unwrap_or(sample.t - sample.dt);
+                    Msg::Sample(Mechanised {
+                        id,
+                        elapsed_s: sample.t - start,
+                        epoch,
+                    })
+                }
+                Err(e) => {
+                    warn!(
+                        seq = id.seq,
+                        "the mechanisation refused an accepted sample: {e}"
+                    );
+                    mech = method.build()?.mechanisation;
+                    send(&out, Msg::Restart(RestartCause::Mechanisation(e)))?;
+                    Msg::Sample(Mechanised {
+                        id,
+                        elapsed_s: 0.0,
+                        epoch: None,
+                    })
+                }
+            },
+            Msg::Restart(cause) => {
+                mech = method.build()?.mechanisation;
+                Msg::Restart(cause)
+            }
+            Msg::Status(counters) => Msg::Status(counters),
+        };
+        send(&out, msg)?;
+    }
+    Ok(())
+}
+
+/// Per-axis identification stage: inline, or fanned out to three workers that each own one
+/// [`AxisStage`]. Methods without axes pass through.
+fn identify(
+    method: &Method,
+    parallel: bool,
+    capacity: usize,
+    input: Receiver<Msg<Mechanised>>,
+    out: Sender<Msg<Identified>>,
+) -> anyhow::Result<()> {
+    match (method.build()?.axes, parallel) {
+        (Some(axes), true) => identify_parallel(axes, capacity, input, out),
+        (axes, _) => identify_inline(method, axes, input, out),
+    }
+}
+
+fn identify_inline(
+    method: &Method,
+    mut axes: Option<[AxisStage; 3]>,
+    input: Receiver<Msg<Mechanised>>,
+    out: Sender<Msg<Identified>>,
+) -> anyhow::Result<()> {
+    for msg in input {
+        let msg = match msg {
+            Msg::Sample(m) => {
+                let snapshots = match (&m.epoch, axes.as_mut()) {
+                    (Some(epoch), Some(a)) => {
+                        Some([a[0].update(epoch), a[1].update(epoch), a[2].update(epoch)])
+                    }
+                    _ => None,
+                };
+                Msg::Sample(identified(m, snapshots))
+            }
+            Msg::Restart(cause) => {
+                axes = method.build()?.axes;
+                Msg::Restart(cause)
+            }
+            Msg::Status(counters) => Msg::Status(counters),
+        };
+        send(&out, msg)?;
+    }
+    Ok(())
+}
+
+/// A job for one axis worker.
+enum AxisJob {
+    /// Update with this epoch and send the snapshot back.
+    Update(Epoch),
+    /// Start over with a fresh stage.
+    Reset,
+}
+
+fn identify_parallel(
+    axes: [AxisStage; 3],
+    capacity: usize,
+    input: Receiver<Msg<Mechanised>>,
+    out: Sender<Msg<Identified>>,
+) -> anyhow::Result<()> {
+    thread::scope(|scope| {
+        let mut jobs = Vec::with_capacity(3);
+        let mut results = Vec::with_capacity(3);
+        let mut workers = Vec::with_capacity(3);
+        for (i, stage) in axes.into_iter().enumerate() {
+            let (job_tx, job_rx) = bounded::<AxisJob>(capacity);
+            let (snap_tx, snap_rx) = bounded::<AxisSnapshot>(capacity);
+            let worker = thread::Builder::new()
+                .name(format!("alignd-axis{i}"))
+                .spawn_scoped(scope, move || axis_worker(stage, job_rx, snap_tx))?;
+            jobs.push(job_tx);
+            results.push(snap_rx);
+            workers.push(worker);
+        }
+        let fan_out = (|| -> anyhow::Result<()> {
+            for msg in input {
+                let msg = match msg {
+                    Msg::Sample(m) => {
+                        let snapshots = match m.epoch {
+                            Some(epoch) => {
+                                for job in &jobs {
+                                    send(job, AxisJob::Update(epoch))?;
+                                }
+                                let mut snaps = [None; 3];
+                                for (slot, result) in snaps.iter_mut().zip(&results) {
+                                    *slot = Some(result.recv().map_err(|_| Disconnected)?);
+                                }
+                                match snaps {
+                                    [Some(a), Some(b), Some(c)] => Some([a, b, c]),
+                                    _ => None,
+                                }
+                            }
+                            None => None,
+                        };
+                        Msg::Sample(identified(m, snapshots))
+                    }
+                    Msg::Restart(cause) => {
+                        for job in &jobs {
+                            send(job, AxisJob::Reset)?;
+                        }
+                        Msg::Restart(cause)
+                    }
+                    Msg::Status(counters) => Msg::Status(counters),
+                };
+                send(&out, msg)?;
+            }
+            Ok(())
+        })();
+        drop(jobs);
+        for worker in workers {
+            if worker.join().is_err() {
+                anyhow::bail!("an axis worker panicked");
+            }
+        }
+        fan_out
+    })
+}
+
+/// Owns one axis's identification for the whole run.
+fn axis_worker(pristine: AxisStage, jobs: Receiver<AxisJob>, out: Sender<AxisSnapshot>) {
+    let mut stage = pristine.clone();
+    for job in jobs {
+        match job {
+            AxisJob::Update(epoch) => {
+                if out.send(stage.update(&epoch)).is_err() {
+                    return;
+                }
+            }
+            AxisJob::Reset => stage = pristine.clone(),
+        }
+    }
+}
+
+fn identified(m: Mechanised, axes: Option<[AxisSnapshot; 3]>) -> Identified {
+    Identified {
+        id: m.id,
+        elapsed_s: m.elapsed_s,
+        epoch: m.epoch,
+        axes,
+    }
+}
+
+/// Attitude solve stage: the method's solver, one estimate per sample.
+fn solve(
+    method: &Method,
+    input: Receiver<Msg<Identified>>,
+    out: Sender<Output>,
+) -> anyhow::Result<()> {
+    let mut solver = method.build()?.solver;
+    for msg in input {
+        let msg = match msg {
+            Msg::Sample(s) => {
+                if let Some(epoch) = &s.epoch {
+                    solver.observe(epoch, s.axes.as_ref());
+                }
+                Msg::Sample(Solved {
+                    id: s.id,
+                    elapsed_s: s.elapsed_s,
+                    estimate: solver.solve(),
+                })
+            }
+            Msg::Restart(cause) => {
+                solver = method.build()?.solver;
+                Msg::Restart(cause)
+            }
+            Msg::Status(counters) => Msg::Status(counters),
+        };
+        send(&out, msg)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sins_align::sim::{Scenario, Simulator};
+    use sins_align::{Aligner, METHODS};
+
+    /// Simulated samples as the daemon sees them: through integer ns and back.
+    fn samples(seconds: f64) -> Vec<(SampleId, ImuSample)> {
+        let mut scenario = Scenario::by_name("sway").unwrap();
+        scenario.duration_s = seconds;
+        Simulator::new(&scenario, 1)
+            .unwrap()
+            .enumerate()
+            .map(|(k, s)| {
+                let t_ns = (s.t * 1e9).round() as u64;
+                let dt_ns = (s.dt * 1e9).round() as u64;
+                let sample = ImuSample {
+                    t: t_ns as f64 / 1e9,
+                    dt: dt_ns as f64 / 1e9,
+                    ..s
+                };
+                let id = SampleId {
+                    seq: k as u64,
+                    t_ns,
+                    send_ns: 0,
+                };
+                (id, sample)
+            })
+            .collect()
+    }
+
+    fn method(name: &str, subsamples: usize) -> Method {
+        Method {
+            name: name.to_owned(),
+            options: MethodOptions {
+                subsamples,
+                ..MethodOptions::default()
+            },
+        }
+    }
+
+    /// Runs the pipeline; `restart_at` puts a restart marker before that sample.
+    fn through_pipeline(
+        method: &Method,
+        parallel_axes: bool,
+        input: &[(SampleId, ImuSample)],
+        restart_at: Option<usize>,
+    ) -> Vec<Output> {
+        let settings = Settings {
+            method: method.clone(),
+            parallel_axes,
+            queue_capacity: 16,
+        };
+        let mut outputs = Vec::new();
+        run(
+            &settings,
+            |tx| {
+                for (k, (id, sample)) in input.iter().enumerate() {
+                    if restart_at == Some(k) {
+                        send(&tx, Msg::Restart(RestartCause::Requested))?;
+                    }
+                    send(
+                        &tx,
+                        Msg::Sample(Accepted {
+                            id: *id,
+                            sample: *sample,
+                        }),
+                    )?;
+                }
+                send(&tx, Msg::Status(Counters::default()))?;
+                Ok(())
+            },
+            |rx| {
+                outputs.extend(rx);
+                Ok(())
+            },
+        )
+        .unwrap();
+        outputs
+    }
+
+    /// What the offline tool computes: `Stages::push` then `estimate` per sample.
+    fn offline(
+        method: &Method,
+        input: &[(SampleId, ImuSample)],
+        restart_at: Option<usize>,
+    ) -> Vec<Option<Estimate>> {
+        let mut stages = method.build().unwrap();
+        input
+            .iter()
+            .enumerate()
+            .map(|(k, (_, sample))| {
+                if restart_at == Some(k) {
+                    stages = method.build().unwrap();
+                }
+                stages.push(sample).unwrap();
+                stages.estimate()
+            })
+            .collect()
+    }
+
+    fn answers(outputs: &[Output]) -> Vec<&Solved> {
+        outputs
+            .iter()
+            .filter_map(|m| match m {
+                Msg::Sample(s) => Some(s),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn assert_identical(
+        method: &Method,
+        input: &[(SampleId, ImuSample)],
+        restart_at: Option<usize>,
+    ) {
+        let expected = offline(method, input, restart_at);
+        assert!(
+            expected.iter().filter(|e| e.is_some()).count() > input.len() / 2,
+            "{}: too few estimates to compare",
+            method.name
+        );
+        for parallel in [false, true] {
+            let outputs = through_pipeline(method, parallel, input, restart_at);
+            let got = answers(&outputs);
+            assert_eq!(got.len(), input.len(), "one answer per sample");
+            for (k, (answer, want)) in got.iter().zip(&expected).enumerate() {
+                assert_eq!(answer.id, input[k].0, "answers in input order");
+                // `==` on every f64 of the estimate: bit-identical, not merely close.
+                assert_eq!(
+                    &answer.estimate, want,
+                    "{} parallel={parallel}: sample {k} differs",
+                    method.name
+                );
+            }
+            assert!(
+                matches!(outputs.last(), Some(Msg::Status(_))),
+                "markers stay in order"
+            );
+        }
+    }
+
+    #[test]
+    fn every_method_is_bit_identical_to_stages_push_inline_and_parallel() {
+        let input = samples(12.0);
+        for name in METHODS {
+            assert_identical(&method(name, 1), &input, None);
+        }
+    }
+
+    #[test]
+    fn the_default_method_with_sub_samples_and_a_restart_is_bit_identical() {
+        let input = samples(25.0);
+        assert_identical(&method(sins_align::DEFAULT_METHOD, 1), &input, Some(1500));
+        assert_identical(&method(sins_align::DEFAULT_METHOD, 4), &input, Some(2001));
+    }
+
+    #[test]
+    fn the_restart_marker_resets_every_stage_at_the_same_sample() {
+        let input = samples(12.0);
+        let m = method(sins_align::DEFAULT_METHOD, 1);
+        for parallel in [false, true] {
+            let outputs = through_pipeline(&m, parallel, &input, Some(1500));
+            let restart = outputs
+                .iter()
+                .position(|o| matches!(o, Msg::Restart(RestartCause::Requested)))
+                .unwrap();
+            assert_eq!(restart, 1500, "the marker keeps its place in the stream");
+            let after = answers(&outputs[restart..]);
+            // A fresh alignment: elapsed time starts again and there is no estimate for 5 s.
+            assert!((after[0].elapsed_s - 0.005).abs() < 1e-12);
+            assert!(after[..900].iter().all(|s| s.estimate.is_none()));
+        }
+    }
+
+    #[test]
+    fn a_failing_sink_stops_the_pipeline_with_its_error() {
+        let input = samples(2.0);
+        let settings = Settings {
+            method: method("trad", 1),
+            parallel_axes: true,
+            queue_capacity: 4,
+        };
+        let err = run(
+            &settings,
+            |tx| {
+                for (id, sample) in &input {
+                    send(
+                        &tx,
+                        Msg::Sample(Accepted {
+                            id: *id,
+                            sample: *sample,
+                        }),
+                    )?;
+                }
+                Ok(())
+            },
+            |rx| {
+                let _ = rx.recv();
+                anyhow::bail!("disk full")
+            },
+        )
+        .unwrap_err();
+        assert_eq!(format!("{err:#}"), "publish stage: disk full");
+    }
+}

@@ -1,0 +1,536 @@
+//! Last stage of the pipeline: answer every sample on `P/attitude`, publish `P/status`, record.
+//!
+//! [`Answerer`] turns a solved sample into the `AttitudeSample` wire type (alignment state,
+//! angles in deg, NaN before the first estimate) and [`Stats`] keeps the output counters and
+//! the end-to-end latency histogram; both are free of IPC. [`serve`] is the stage's thread.
+//!
+//! The attitude fields are computed exactly like the offline attitude CSV
+//! (`sins_align::io::AttitudeWriter`), so streamed and offline rows agree bit for bit on the
+//! same estimate.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use crossbeam::channel::Receiver;
+use hdrhistogram::Histogram;
+use sins_align::attitude::{dcm_to_euler, dcm_to_quat, heading};
+use sins_align::io::recording::{
+    AttitudeRecord, AttitudeRecordingWriter, RecordingHeader, Site, Stream,
+};
+use sins_align::lifecycle::{self, AlignedPolicy};
+use sins_align_client::{
+    create_node, monotonic_ns, AlignState, AlignStatus, AttitudePublisher, AttitudeSample,
+    ClientError, StatusPublisher,
+};
+use tracing::{error, info, warn};
+
+use crate::ingest::{Counters, Reject, RestartCause};
+use crate::pipeline::{Msg, Output, Solved};
+
+/// Builds the attitude answers and tracks the alignment state.
+#[derive(Debug, Clone)]
+pub struct Answerer {
+    template: AttitudeSample,
+    policy: AlignedPolicy,
+    aligned: bool,
+    fault_pending: bool,
+    state: AlignState,
+    elapsed_s: f64,
+}
+
+impl Answerer {
+    /// Answers for `method` (at most 16 ASCII characters) under `policy`.
+    pub fn new(method: &str, policy: AlignedPolicy) -> anyhow::Result<Answerer> {
+        let mut template = AttitudeSample::default();
+        template.set_method(method)?;
+        Ok(Answerer {
+            template,
+            policy,
+            aligned: false,
+            fault_pending: false,
+            state: AlignState::Initialising,
+            elapsed_s: 0.0,
+        })
+    }
+
+    /// The alignment restarts: counts it, forgets `aligned`, and after a fault cause answers
+    /// the next sample with state `fault`.
+    pub fn restart(&mut self, cause: RestartCause) {
+        self.template.restarts = self.template.restarts.saturating_add(1);
+        self.aligned = false;
+        self.fault_pending = cause.is_fault();
+        self.state = if self.fault_pending {
+            AlignState::Fault
+        } else {
+            AlignState::Initialising
+        };
+        self.elapsed_s = 0.0;
+    }
+
+    /// The answer to one sample (`seq` is stamped by the publisher).
+    pub fn answer(&mut self, solved: &Solved) -> AttitudeSample {
+        let mut a = AttitudeSample {
+            imu_seq: solved.id.seq,
+            imu_t_ns: solved.id.t_ns,
+            imu_send_ns: solved.id.send_ns,
+            elapsed_s: solved.elapsed_s,
+            ..self.template
+        };
+        self.elapsed_s = solved.elapsed_s;
+        let state = match (&solved.estimate, self.fault_pending) {
+            (_, true) => {
+                self.fault_pending = false;
+                AlignState::Fault
+            }
+            (None, false) => AlignState::Initialising,
+            (Some(e), false) => {
+                let state = self.policy.state(Some(e), self.aligned);
+                self.aligned = state == lifecycle::AlignState::Aligned;
+                // As `AttitudeWriter::write` computes the CSV row.
+                let att = dcm_to_euler(&e.c_b_to_n).map(f64::to_degrees);
+                let q = dcm_to_quat(&e.c_b_to_n);
+                let sigma = e.sigma.map(f64::to_degrees);
+                a.pitch_deg = att[0];
+                a.roll_deg = att[1];
+                a.yaw_deg = att[2];
+                a.heading_deg = heading(att[2].to_radians()).to_degrees();
+                a.q_b_n = [q.w, q.i, q.j, q.k];
+                a.sigma_deg = [sigma[0], sigma[1], sigma[2]];
+                wire_state(state)
+            }
+        };
+        a.state = state.into();
+        self.state = state;
+        a
+    }
+
+    /// The state of the latest answer (or `fault`/`initialising` right after a restart).
+    pub fn state(&self) -> AlignState {
+        self.state
+    }
+
+    /// Restarts so far.
+    pub fn restarts(&self) -> u32 {
+        self.template.restarts
+    }
+}
+
+fn wire_state(state: lifecycle::AlignState) -> AlignState {
+    match state {
+        lifecycle::AlignState::Initialising => AlignState::Initialising,
+        lifecycle::AlignState::Coarse => AlignState::Coarse,
+        lifecycle::AlignState::Aligned => AlignState::Aligned,
+        lifecycle::AlignState::Fault => AlignState::Fault,
+    }
+}
+
+fn library_state(state: AlignState) -> lifecycle::AlignState {
+    match state {
+        AlignState::Initialising => lifecycle::AlignState::Initialising,
+        AlignState::Coarse => lifecycle::AlignState::Coarse,
+        AlignState::Aligned => lifecycle::AlignState::Aligned,
+        AlignState::Fault => lifecycle::AlignState::Fault,
+    }
+}
+
+/// Output counters and end-to-end latency since start.
+#[derive(Debug, Clone)]
+pub struct Stats {
+    /// Attitude samples published.
+    pub published: u64,
+    /// Attitude samples that could not be sent.
+    pub dropped: u64,
+    /// IMU `send_ns` → attitude published, ns.
+    latency: Histogram<u64>,
+}
+
+/// Longest latency the histogram resolves, ns (1 h); longer ones count as this.
+const MAX_LATENCY_NS: u64 = 3_600_000_000_000;
+
+impl Stats {
+    /// All zero.
+    pub fn new() -> anyhow::Result<Stats> {
+        Ok(Stats {
+            published: 0,
+            dropped: 0,
+            // 3 significant digits from 1 ns to 1 h.
+            latency: Histogram::new_with_bounds(1, MAX_LATENCY_NS, 3)?,
+        })
+    }
+
+    /// Records one latency sample: `now_ns − send_ns`, both `CLOCK_MONOTONIC`; unstamped
+    /// samples (`send_ns` 0) and clocks that disagree (negative latency) are skipped.
+    pub fn record_latency(&mut self, send_ns: u64, now_ns: u64) {
+        if send_ns == 0 {
+            return;
+        }
+        if let Some(latency) = now_ns.checked_sub(send_ns) {
+            self.latency.saturating_record(latency.max(1));
+        }
+    }
+
+    /// The status message for these counters.
+    pub fn status(&self, ingest: &Counters, answerer: &Answerer) -> AlignStatus {
+        let h = &self.latency;
+        let quantile = |q: f64| {
+            if h.is_empty() {
+                0
+            } else {
+                h.value_at_quantile(q)
+            }
+        };
+        AlignStatus {
+            state: answerer.state().into(),
+            received: ingest.received,
+            accepted: ingest.accepted,
+            rejected_total: ingest.rejected_total(),
+            rejected_non_finite: ingest.rejected(Reject::NonFinite),
+            rejected_out_of_range: ingest.rejected(Reject::OutOfRange),
+            rejected_time_backwards: ingest.rejected(Reject::TimeBackwards),
+            rejected_bad_interval: ingest.rejected(Reject::BadInterval),
+            rejected_bad_layout: ingest.rejected(Reject::BadLayout),
+            gaps: ingest.gaps,
+            missing_samples: ingest.missing_samples,
+            published: self.published,
+            dropped: self.dropped,
+            restarts: u64::from(answerer.restarts()),
+            elapsed_s: answerer.elapsed_s,
+            latency_p50_ns: quantile(0.5),
+            latency_p90_ns: quantile(0.9),
+            latency_p99_ns: quantile(0.99),
+            latency_max_ns: if h.is_empty() { 0 } else { h.max() },
+            latency_count: h.len(),
+            ..AlignStatus::default()
+        }
+    }
+}
+
+/// The attitude recording record of a published sample.
+pub fn attitude_record(seq: u64, a: &AttitudeSample, state: AlignState) -> AttitudeRecord {
+    AttitudeRecord {
+        seq,
+        imu_seq: a.imu_seq,
+        imu_t_ns: a.imu_t_ns,
+        imu_send_ns: a.imu_send_ns,
+        state: library_state(state),
+        q_b_n: a.q_b_n,
+        pitch_deg: a.pitch_deg,
+        roll_deg: a.roll_deg,
+        yaw_deg: a.yaw_deg,
+        heading_deg: a.heading_deg,
+        sigma_deg: a.sigma_deg,
+        elapsed_s: a.elapsed_s,
+        restarts: a.restarts,
+        method: a.method_name().to_owned(),
+    }
+}
+
+/// `error: cause: cause`, for log lines (the error types keep their causes in `source()`).
+fn with_causes(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(cause) = source {
+        text.push_str(": ");
+        text.push_str(&cause.to_string());
+        source = cause.source();
+    }
+    text
+}
+
+/// Settings of the publish stage.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// Service prefix P.
+    pub prefix: String,
+    /// Method name, for the answers.
+    pub method: String,
+    /// When the alignment counts as done.
+    pub policy: AlignedPolicy,
+    /// Attitude recording to write, if any.
+    pub record: Option<PathBuf>,
+    /// Site, for the recording header.
+    pub site: Site,
+    /// Nominal IMU rate, Hz, for the recording header.
+    pub rate_hz: f64,
+}
+
+/// An open attitude recording.
+struct Recorder {
+    path: PathBuf,
+    writer: AttitudeRecordingWriter<BufWriter<File>>,
+}
+
+impl Recorder {
+    fn create(path: &Path, settings: &Settings) -> anyhow::Result<Recorder> {
+        let file = File::create(path)
+            .with_context(|| format!("creating attitude recording {}", path.display()))?;
+        let header = RecordingHeader::new(
+            Stream::Attitude,
+            settings.rate_hz,
+            format!("alignd {} on {}/imu", settings.method, settings.prefix),
+            settings.site.clone(),
+        );
+        let writer = AttitudeRecordingWriter::new(BufWriter::new(file), &header)
+            .with_context(|| format!("writing attitude recording {}", path.display()))?;
+        Ok(Recorder {
+            path: path.to_owned(),
+            writer,
+        })
+    }
+}
+
+/// The publish stage: runs until the solve stage closes its queue, then publishes a final
+/// status and closes the recording.
+pub fn serve(settings: &Settings, input: Receiver<Output>) -> anyhow::Result<()> {
+    let node = create_node("alignd")?;
+    let mut attitude = AttitudePublisher::open_with_node(&node, &settings.prefix)?;
+    let status = StatusPublisher::open_with_node(&node, &settings.prefix)?;
+    let mut recorder = match &settings.record {
+        Some(path) => Some(Recorder::create(path, settings)?),
+        None => None,
+    };
+    info!(
+        attitude = attitude.service_name(),
+        status = status.service_name(),
+        recording = ?settings.record,
+        "publishing"
+    );
+    let mut answerer = Answerer::new(&settings.method, settings.policy)?;
+    let mut stats = Stats::new()?;
+    let mut counters = Counters::default();
+    let mut send_failing = false;
+    for msg in input {
+        match msg {
+            Msg::Sample(solved) => {
+                let answer = answerer.answer(&solved);
+                let seq = stats.published;
+                let sent = match attitude.publish(answer) {
+                    Ok(_) => true,
+                    // Sent and numbered; event-mode subscribers wake at their next sample.
+                    Err(e @ ClientError::Notify { .. }) => {
+                        warn!("{}", with_causes(&e));
+                        true
+                    }
+                    Err(e) => {
+                        if !send_failing {
+                            error!(
+                                "attitude sample for IMU seq {} dropped: {}",
+                                solved.id.seq,
+                                with_causes(&e)
+                            );
+                        }
+                        false
+                    }
+                };
+                send_failing = !sent;
+                if !sent {
+                    stats.dropped += 1;
+                    continue;
+                }
+                stats.published += 1;
+                stats.record_latency(answer.imu_send_ns, monotonic_ns());
+                if let Some(r) = &mut recorder {
+                    if let Err(e) = r
+                        .writer
+                        .write(&attitude_record(seq, &answer, answerer.state()))
+                    {
+                        error!(
+                            "attitude recording {} stopped: {}",
+                            r.path.display(),
+                            with_causes(&e)
+                        );
+                        recorder = None;
+                    }
+                }
+            }
+            Msg::Restart(cause) => {
+                answerer.restart(cause);
+                info!(
+                    ?cause,
+                    restarts = answerer.restarts(),
+                    "alignment restarted"
+                );
+            }
+            Msg::Status(c) => {
+                counters = c;
+                if let Err(e) = status.publish(stats.status(&counters, &answerer)) {
+                    warn!("status not published: {}", with_causes(&e));
+                }
+            }
+        }
+    }
+    let last = stats.status(&counters, &answerer);
+    status
+        .publish(last)
+        .context("publishing the final status")?;
+    info!(
+        received = last.received,
+        accepted = last.accepted,
+        rejected = last.rejected_total,
+        published = last.published,
+        dropped = last.dropped,
+        latency_p50_us = last.latency_p50_ns as f64 / 1e3,
+        latency_p99_us = last.latency_p99_ns as f64 / 1e3,
+        "stopped"
+    );
+    if let Some(r) = recorder {
+        let records = r.writer.records();
+        r.writer
+            .finish()
+            .with_context(|| format!("closing attitude recording {}", r.path.display()))?;
+        info!("wrote {records} attitude records to {}", r.path.display());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::SampleId;
+    use nalgebra::{Matrix3, Vector3};
+    use sins_align::attitude::euler_to_dcm;
+    use sins_align::Estimate;
+
+    fn solved(seq: u64, t: f64, estimate: Option<Estimate>) -> Solved {
+        Solved {
+            id: SampleId {
+                seq,
+                t_ns: seq * 5_000_000,
+                send_ns: 42,
+            },
+            elapsed_s: t,
+            estimate,
+        }
+    }
+
+    fn estimate(t: f64, yaw_sigma_deg: f64) -> Estimate {
+        let c = euler_to_dcm(&Vector3::new(1.0, -2.0, 30.0).map(f64::to_radians));
+        Estimate {
+            t,
+            sample_t: t,
+            c_b_to_n: c,
+            c_b_to_n0: Matrix3::identity(),
+            sigma: Vector3::new(0.01, 0.02, yaw_sigma_deg).map(f64::to_radians),
+        }
+    }
+
+    #[test]
+    fn answers_echo_the_imu_sample_and_are_nan_before_the_first_estimate() {
+        let mut a = Answerer::new("pkf", AlignedPolicy::default()).unwrap();
+        let first = a.answer(&solved(7, 0.005, None));
+        assert_eq!(
+            (first.imu_seq, first.imu_t_ns, first.imu_send_ns),
+            (7, 35_000_000, 42)
+        );
+        assert_eq!(first.state(), Ok(AlignState::Initialising));
+        assert!(first.yaw_deg.is_nan() && first.q_b_n.iter().all(|q| q.is_nan()));
+        assert_eq!(first.method_name(), "pkf");
+
+        let coarse = a.answer(&solved(8, 10.0, Some(estimate(10.0, 1.0))));
+        assert_eq!(coarse.state(), Ok(AlignState::Coarse));
+        assert!((coarse.yaw_deg - 30.0).abs() < 1e-9, "{}", coarse.yaw_deg);
+        assert!((coarse.heading_deg - 330.0).abs() < 1e-9);
+        assert!((coarse.sigma_deg[2] - 1.0).abs() < 1e-12);
+        let norm: f64 = coarse.q_b_n.iter().map(|q| q * q).sum();
+        assert!((norm - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn aligned_after_the_time_or_the_yaw_sigma_and_reset_by_a_restart() {
+        let policy = AlignedPolicy {
+            after_s: 300.0,
+            yaw_sigma_deg: 0.5,
+        };
+        let mut a = Answerer::new("pkf", policy).unwrap();
+        assert_eq!(
+            a.answer(&solved(0, 10.0, Some(estimate(10.0, 1.0))))
+                .state(),
+            Ok(AlignState::Coarse)
+        );
+        assert_eq!(
+            a.answer(&solved(1, 20.0, Some(estimate(20.0, 0.4))))
+                .state(),
+            Ok(AlignState::Aligned)
+        );
+        // Sticky once aligned.
+        assert_eq!(
+            a.answer(&solved(2, 21.0, Some(estimate(21.0, 0.9))))
+                .state(),
+            Ok(AlignState::Aligned)
+        );
+        a.restart(RestartCause::Requested);
+        assert_eq!(a.state(), AlignState::Initialising);
+        let next = a.answer(&solved(3, 22.0, Some(estimate(22.0, 0.9))));
+        assert_eq!(next.state(), Ok(AlignState::Coarse));
+        assert_eq!(next.restarts, 1);
+        assert_eq!(
+            a.answer(&solved(4, 301.0, Some(estimate(301.0, 0.9))))
+                .state(),
+            Ok(AlignState::Aligned)
+        );
+    }
+
+    #[test]
+    fn a_gap_restart_answers_fault_once_then_initialising() {
+        let mut a = Answerer::new("trad", AlignedPolicy::default()).unwrap();
+        a.answer(&solved(0, 10.0, Some(estimate(10.0, 1.0))));
+        a.restart(RestartCause::Gap { missing: 50 });
+        assert_eq!(a.state(), AlignState::Fault);
+        let fault = a.answer(&solved(51, 0.005, None));
+        assert_eq!(fault.state(), Ok(AlignState::Fault));
+        assert!(fault.pitch_deg.is_nan());
+        assert_eq!(
+            a.answer(&solved(52, 0.01, None)).state(),
+            Ok(AlignState::Initialising)
+        );
+        assert_eq!(a.restarts(), 1);
+    }
+
+    #[test]
+    fn status_carries_counters_and_latency_percentiles() {
+        let mut stats = Stats::new().unwrap();
+        for us in 1..=100u64 {
+            stats.record_latency(1_000, 1_000 + us * 1_000);
+        }
+        stats.record_latency(0, 5_000); // unstamped
+        stats.record_latency(9_000, 5_000); // clocks disagree
+        stats.published = 100;
+        let a = Answerer::new("pkf", AlignedPolicy::default()).unwrap();
+        let status = stats.status(&Counters::default(), &a);
+        assert_eq!(status.latency_count, 100);
+        assert_eq!(status.published, 100);
+        let near = |got: u64, want: u64| got.abs_diff(want) <= want / 500;
+        assert!(
+            near(status.latency_p50_ns, 50_000),
+            "{}",
+            status.latency_p50_ns
+        );
+        assert!(
+            near(status.latency_p99_ns, 99_000),
+            "{}",
+            status.latency_p99_ns
+        );
+        assert!(
+            near(status.latency_max_ns, 100_000),
+            "{}",
+            status.latency_max_ns
+        );
+        let empty = Stats::new().unwrap().status(&Counters::default(), &a);
+        assert_eq!((empty.latency_p50_ns, empty.latency_count), (0, 0));
+    }
+
+    #[test]
+    fn recording_records_mirror_the_wire_sample() {
+        let mut a = Answerer::new("pkf", AlignedPolicy::default()).unwrap();
+        let answer = a.answer(&solved(3, 10.0, Some(estimate(10.0, 1.0))));
+        let record = attitude_record(17, &answer, a.state());
+        assert_eq!(record.seq, 17);
+        assert_eq!(record.imu_seq, 3);
+        assert_eq!(record.state, lifecycle::AlignState::Coarse);
+        assert_eq!(record.yaw_deg.to_bits(), answer.yaw_deg.to_bits());
+        assert_eq!(record.q_b_n, answer.q_b_n);
+        assert_eq!(record.method, "pkf");
+    }
+}
