@@ -1,7 +1,7 @@
 //! The three per-axis identifications are independent values: updating them on three threads gives
 //! bit-identical estimates to the sequential `Stages::push`.
 
-use sins_align::methods::{build, Aligner};
+use sins_align::methods::{build, lockstep, Aligner};
 use sins_align::sim::{Scenario, Simulator};
 use sins_align::MethodOptions;
 
@@ -28,7 +28,7 @@ fn axes_on_three_threads_are_bit_identical_to_sequential() {
                     let v: Vec<_> = handles.into_iter().map(|h| h.join().unwrap()).collect();
                     [v[0], v[1], v[2]]
                 });
-                staged.solver.observe(&epoch, Some(&snaps));
+                staged.solver.observe(&epoch, lockstep(snaps).as_ref());
             }
             assert_eq!(
                 sequential.estimate(),

@@ -34,7 +34,7 @@ use std::thread;
 use crossbeam::channel::{bounded, Receiver, Sender};
 use sins_align::identification::AxisSnapshot;
 use sins_align::mechanisation::Epoch;
-use sins_align::methods::{AxisStage, Stages};
+use sins_align::methods::{lockstep, AxisStage, Stages};
 use sins_align::{build, Estimate, ImuSample, MethodOptions};
 use tracing::warn;
 
@@ -281,7 +281,7 @@ fn identify_inline(
             Msg::Sample(m) => {
                 let snapshots = match (&m.epoch, axes.as_mut()) {
                     (Some(epoch), Some(a)) => {
-                        Some([a[0].update(epoch), a[1].update(epoch), a[2].update(epoch)])
+                        lockstep([a[0].update(epoch), a[1].update(epoch), a[2].update(epoch)])
                     }
                     _ => None,
                 };
@@ -318,7 +318,7 @@ fn identify_parallel(
         let mut workers = Vec::with_capacity(3);
         for (i, stage) in axes.into_iter().enumerate() {
             let (job_tx, job_rx) = bounded::<AxisJob>(capacity);
-            let (snap_tx, snap_rx) = bounded::<AxisSnapshot>(capacity);
+            let (snap_tx, snap_rx) = bounded::<Option<AxisSnapshot>>(capacity);
             let worker = thread::Builder::new()
                 .name(format!("alignd-axis{i}"))
                 .spawn_scoped(scope, move || axis_worker(stage, job_rx, snap_tx))?;
@@ -337,12 +337,9 @@ fn identify_parallel(
                                 }
                                 let mut snaps = [None; 3];
                                 for (slot, result) in snaps.iter_mut().zip(&results) {
-                                    *slot = Some(result.recv().map_err(|_| Disconnected)?);
+                                    *slot = result.recv().map_err(|_| Disconnected)?;
                                 }
-                                match snaps {
-                                    [Some(a), Some(b), Some(c)] => Some([a, b, c]),
-                                    _ => None,
-                                }
+                                lockstep(snaps)
                             }
                             None => None,
                         };
@@ -371,7 +368,7 @@ fn identify_parallel(
 }
 
 /// Owns one axis's identification for the whole run.
-fn axis_worker(pristine: AxisStage, jobs: Receiver<AxisJob>, out: Sender<AxisSnapshot>) {
+fn axis_worker(pristine: AxisStage, jobs: Receiver<AxisJob>, out: Sender<Option<AxisSnapshot>>) {
     let mut stage = pristine.clone();
     for job in jobs {
         match job {

@@ -87,7 +87,10 @@ pub struct Identified {
     config: IdentificationConfig,
     earth: Earth,
     start_s: f64,
-    latest: Option<(Epoch, [AxisSnapshot; 3])>,
+    /// The latest epoch (its C_b^{b0} gives the current attitude).
+    epoch: Option<Epoch>,
+    /// The latest snapshots of the three axes (updated every measurement interval).
+    axes: Option<[AxisSnapshot; 3]>,
 }
 
 impl Identified {
@@ -97,7 +100,8 @@ impl Identified {
             config,
             earth,
             start_s,
-            latest: None,
+            epoch: None,
+            axes: None,
         }
     }
 }
@@ -108,13 +112,14 @@ impl Solver for Identified {
     }
 
     fn observe(&mut self, epoch: &Epoch, axes: Option<&[AxisSnapshot; 3]>) {
+        self.epoch = Some(*epoch);
         if let Some(axes) = axes {
-            self.latest = Some((*epoch, *axes));
+            self.axes = Some(*axes);
         }
     }
 
     fn solve(&self) -> Option<Estimate> {
-        let (epoch, axes) = self.latest.as_ref()?;
+        let (epoch, axes) = (self.epoch.as_ref()?, self.axes.as_ref()?);
         if epoch.t < self.start_s {
             return None;
         }

@@ -52,7 +52,8 @@ pub trait Aligner: Send {
 pub trait Solver: Send {
     /// The method's name.
     fn name(&self) -> &'static str;
-    /// Takes one epoch and, for identification methods, the three axes' snapshots after it.
+    /// Takes one epoch and, for identification methods whose axes updated at it, the three axes'
+    /// new snapshots (`None`: the axes kept their previous snapshots, or there are none).
     fn observe(&mut self, epoch: &Epoch, axes: Option<&[AxisSnapshot; 3]>);
     /// Solves the attitude at the latest epoch; `None` before the start time or if degenerate.
     fn solve(&self) -> Option<Estimate>;
@@ -69,14 +70,12 @@ pub struct AxisStage {
     /// Measurement-update interval, s (0 = every epoch).
     interval_s: f64,
     next_t: f64,
-    snapshot: AxisSnapshot,
 }
 
 impl AxisStage {
     /// Identification of b0 axis `axis` (0, 1, 2) as `config` says.
     pub fn new(axis: usize, config: &IdentificationConfig, earth: &Earth) -> Self {
         let filter = AxisFilter::new(config.model.n(), &config.model.p0_sigma(earth), config.law);
-        let snapshot = filter.snapshot();
         AxisStage {
             axis,
             model: config.model,
@@ -84,13 +83,13 @@ impl AxisStage {
             disturbance: config.disturbance,
             interval_s: config.interval_s,
             next_t: 0.0,
-            snapshot,
         }
     }
 
-    /// Updates with this axis's component of the epoch's V^{b0} or P^{b0} (at most once per interval)
-    /// and returns the latest snapshot.
-    pub fn update(&mut self, epoch: &Epoch) -> AxisSnapshot {
+    /// Updates with this axis's component of the epoch's V^{b0} or P^{b0}, at most once per interval;
+    /// returns the new snapshot, or `None` when this epoch fell inside the interval. The three axes of
+    /// a method share the interval and see the same epochs, so they update in lockstep.
+    pub fn update(&mut self, epoch: &Epoch) -> Option<AxisSnapshot> {
         if let Some(d) = self.disturbance.take() {
             // The tilt moves the two axes across gravity; u is the up direction of the first epoch.
             let u = epoch.v_b0.try_normalize(0.0).unwrap_or_else(Vector3::z);
@@ -101,7 +100,7 @@ impl AxisStage {
             );
         }
         if epoch.t + 1e-9 < self.next_t {
-            return self.snapshot;
+            return None;
         }
         self.next_t = epoch.t + self.interval_s;
         let z = match self.model.domain() {
@@ -110,8 +109,15 @@ impl AxisStage {
         };
         self.filter
             .update(epoch.t, &self.model.regressor(epoch.t), z);
-        self.snapshot = self.filter.snapshot();
-        self.snapshot
+        Some(self.filter.snapshot())
+    }
+}
+
+/// The three axes' updates of one epoch, when all three updated (they do in lockstep).
+pub fn lockstep(updates: [Option<AxisSnapshot>; 3]) -> Option<[AxisSnapshot; 3]> {
+    match updates {
+        [Some(x), Some(y), Some(z)] => Some([x, y, z]),
+        _ => None,
     }
 }
 
@@ -132,12 +138,12 @@ impl Aligner for Stages {
 
     fn push(&mut self, sample: &ImuSample) -> Result<(), SampleError> {
         if let Some(epoch) = self.mechanisation.push(sample)? {
-            let snaps = self.axes.as_mut().map(|a| {
-                [
+            let snaps = self.axes.as_mut().and_then(|a| {
+                lockstep([
                     a[0].update(&epoch),
                     a[1].update(&epoch),
                     a[2].update(&epoch),
-                ]
+                ])
             });
             self.solver.observe(&epoch, snaps.as_ref());
         }
