@@ -3,6 +3,7 @@
 
 use sins_align::earth::{Earth, ARCSEC};
 use sins_align::evaluation::evaluate_run;
+use sins_align::identification::Domain;
 use sins_align::limit::limit;
 use sins_align::sim::{Scenario, Simulator};
 use sins_align::MethodOptions;
@@ -31,18 +32,25 @@ fn errors(scenario: &Scenario, methods: &[&str], times: &[f64]) -> Vec<Vec<[f64;
         .collect()
 }
 
-/// Error-free data at 600 s: the direct methods are exact to 2″ (level) and 10″ (yaw).
+/// Error-free data at 600 s: the direct methods, on velocities and on positions, are exact to 2″
+/// (level) and 10″ (yaw).
 #[test]
 fn error_free_direct_methods_are_near_exact() {
     for name in ["static", "sway"] {
         let sc = Scenario::by_name(name).unwrap().error_free();
-        let e = errors(&sc, &["trad", "oba"], &[600.0]);
-        for (m, method) in ["trad", "oba"].iter().enumerate() {
-            let [p, r, y] = e[m][0];
-            assert!(
-                p.abs() < 2.0 && r.abs() < 2.0 && y.abs() < 10.0,
-                "{name} {method}: {p} {r} {y}"
-            );
+        for domain in [Domain::Velocity, Domain::Position] {
+            let opts = MethodOptions {
+                domain,
+                ..options(&sc)
+            };
+            let e = evaluate_run(&sc, 1, &["trad", "oba"], &opts, &[600.0]).unwrap();
+            for (m, method) in ["trad", "oba"].iter().enumerate() {
+                let [p, r, y]: [f64; 3] = (e[m][0].unwrap() / ARCSEC).into();
+                assert!(
+                    p.abs() < 2.0 && r.abs() < 2.0 && y.abs() < 10.0,
+                    "{name} {method} {domain:?}: {p} {r} {y}"
+                );
+            }
         }
     }
 }

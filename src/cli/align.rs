@@ -2,6 +2,7 @@
 
 use anyhow::Context;
 use sins_align::attitude::{dcm_to_euler, heading};
+use sins_align::identification::{Domain, FirstVector};
 use sins_align::io::{recording, AttitudeWriter, ImuCsvReader};
 use sins_align::lifecycle::AlignedPolicy;
 use sins_align::{build, Aligner, ImuSample, MethodOptions};
@@ -38,6 +39,25 @@ pub struct Args {
     /// Declare `aligned` after this alignment time, s.
     #[arg(long, default_value_t = 300.0)]
     aligned_after: f64,
+    /// `trad` and `oba`: fit apparent velocities or apparent positions.
+    #[arg(long, value_enum, default_value_t = DomainArg::Velocity)]
+    domain: DomainArg,
+    /// `akf`: first reconstructed vector at the initial time, at t2/2, or the current specific force.
+    #[arg(long, value_enum, default_value_t = FirstArg::Initial)]
+    akf_first: FirstArg,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum DomainArg {
+    Velocity,
+    Position,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum FirstArg {
+    Initial,
+    Half,
+    Current,
 }
 
 /// The samples of a CSV file or, recognised by its magic bytes, a `sensor-replay` recording.
@@ -62,6 +82,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         height: a.height,
         tn: a.tn,
         subsamples: a.subsamples,
+        domain: match a.domain {
+            DomainArg::Velocity => Domain::Velocity,
+            DomainArg::Position => Domain::Position,
+        },
+        akf_first: match a.akf_first {
+            FirstArg::Initial => FirstVector::Initial,
+            FirstArg::Half => FirstVector::Half,
+            FirstArg::Current => FirstVector::Current,
+        },
         ..MethodOptions::default()
     };
     let mut aligner = build(&a.method, &opts)?;

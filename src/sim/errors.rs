@@ -119,6 +119,27 @@ mod tests {
     use super::*;
 
     #[test]
+    fn scale_factor_and_misalignment_enter_as_k_equals_i_plus_dk() {
+        let spec = ErrorSpec {
+            gyro_scale_ppm: [100.0, 0.0, 0.0],
+            gyro_misalignment_arcsec: [10.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ..ErrorSpec::none()
+        };
+        let e = spec.to_si();
+        let (dth, dv) = e.apply(
+            Vector3::new(1.0, 2.0, 0.0),
+            Vector3::new(0.0, 0.0, 9.8),
+            0.005,
+            &Vector3::zeros(),
+            &Vector3::zeros(),
+        );
+        // Row x of K: [1 + 100 ppm, 10″, 0].
+        assert!((dth[0] - (1.0 + 1e-4 + 2.0 * 10.0 * ARCSEC)).abs() < 1e-15);
+        assert_eq!((dth[1], dth[2]), (2.0, 0.0));
+        assert_eq!(dv, Vector3::new(0.0, 0.0, 9.8));
+    }
+
+    #[test]
     fn per_sample_terms_match_the_reference_table() {
         let e = ErrorSpec::default().to_si();
         let ts = 0.005;
