@@ -6,15 +6,19 @@
 //! `cargo test --release --test streaming`. Every test uses its own service prefix and temporary
 //! directory and kills its child processes, also when it fails.
 
+mod common;
+
 use std::collections::HashMap;
 use std::fs::File;
-use std::io::{BufRead, BufReader, Read};
+use std::io::BufReader;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::mpsc;
+use std::process::Command;
 use std::thread;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
+use common::{
+    binary, latest_status, offline_tool, read_log, run, serial, unique_prefix, Proc, TempDir,
+};
 use sins_align::io::recording::{read_attitude_recording, read_imu_recording, AttitudeRecord};
 use sins_align::io::{read_attitude_csv, AttitudeRow, ImuCsvReader};
 use sins_align::lifecycle::AlignState;
@@ -28,183 +32,6 @@ const DT_NS: u64 = 5_000_000;
 const TOLERANCE: f64 = 1e-9;
 const STARTUP: Duration = Duration::from_secs(20);
 const RUN: Duration = Duration::from_secs(120);
-
-/// The status `alignd` publishes after a run: waits past one status interval (1 s), then reads the
-/// latest (history 1) with `align-client status --count 1`.
-fn latest_status(prefix: &str) -> String {
-    thread::sleep(Duration::from_millis(1200));
-    run(
-        &binary("align-client"),
-        &[
-            "--service-prefix",
-            prefix,
-            "status",
-            "--count",
-            "1",
-            "--timeout-s",
-            "10",
-        ],
-    )
-}
-
-/// A workspace binary next to this test executable.
-fn binary(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().expect("the test executable's path");
-    // target/<profile>/deps/streaming-<hash> → target/<profile>/<name>
-    let dir = exe
-        .parent()
-        .and_then(Path::parent)
-        .expect("the test executable lies in target/<profile>/deps");
-    let path = dir.join(name);
-    assert!(
-        path.is_file(),
-        "{} is missing: run `cargo build --release --workspace` (or without --release for a \
-         debug test run) before `cargo test --test streaming`",
-        path.display()
-    );
-    path
-}
-
-fn offline_tool() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_sins-align"))
-}
-
-/// A service prefix no other test or run uses.
-fn unique_prefix(test: &str) -> String {
-    let nanos = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.subsec_nanos())
-        .unwrap_or(0);
-    format!("st-{}-{test}-{nanos}", std::process::id())
-}
-
-/// A temporary directory, removed on drop.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(test: &str) -> TempDir {
-        let dir = std::env::temp_dir().join(unique_prefix(test));
-        std::fs::create_dir_all(&dir).expect("creating the temporary directory");
-        TempDir(dir)
-    }
-
-    fn path(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-/// A child process, killed and reaped on drop.
-struct Proc {
-    name: String,
-    child: Child,
-    stdout: Option<mpsc::Receiver<String>>,
-}
-
-impl Proc {
-    fn spawn(name: &str, program: &Path, args: &[&str], log: &Path) -> Proc {
-        let mut child = Command::new(program)
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(File::create(log).expect("creating a log file"))
-            .spawn()
-            .unwrap_or_else(|e| panic!("starting {name} ({}): {e}", program.display()));
-        let (tx, rx) = mpsc::channel();
-        let stdout = child.stdout.take().expect("piped stdout");
-        thread::spawn(move || {
-            for line in BufReader::new(stdout).lines() {
-                let Ok(line) = line else { break };
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        Proc {
-            name: name.to_owned(),
-            child,
-            stdout: Some(rx),
-        }
-    }
-
-    /// The next stdout line within `timeout`.
-    fn line(&mut self, timeout: Duration) -> String {
-        let rx = self.stdout.as_ref().expect("stdout is read");
-        rx.recv_timeout(timeout)
-            .unwrap_or_else(|e| panic!("{}: no output line within {timeout:?} ({e})", self.name))
-    }
-
-    /// Waits for the exit and returns the status with every remaining stdout line.
-    fn finish(&mut self, timeout: Duration) -> (ExitStatus, Vec<String>) {
-        let start = Instant::now();
-        let status = loop {
-            if let Some(status) = self.child.try_wait().expect("try_wait") {
-                break status;
-            }
-            assert!(
-                start.elapsed() < timeout,
-                "{} did not exit within {timeout:?}",
-                self.name
-            );
-            thread::sleep(Duration::from_millis(10));
-        };
-        let lines = self
-            .stdout
-            .take()
-            .map(|rx| rx.iter().collect())
-            .unwrap_or_default();
-        (status, lines)
-    }
-
-    fn signal(&self, signal: &str) {
-        let status = Command::new("kill")
-            .args([format!("-{signal}"), self.child.id().to_string()])
-            .status()
-            .expect("running kill");
-        assert!(
-            status.success(),
-            "kill -{signal} {} failed",
-            self.child.id()
-        );
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn read_log(path: &Path) -> String {
-    let mut text = String::new();
-    if let Ok(mut f) = File::open(path) {
-        let _ = f.read_to_string(&mut text);
-    }
-    text
-}
-
-/// Runs a command to completion, panicking with its output if it fails.
-fn run(program: &Path, args: &[&str]) -> String {
-    let out = Command::new(program)
-        .args(args)
-        .output()
-        .unwrap_or_else(|e| panic!("running {}: {e}", program.display()));
-    assert!(
-        out.status.success(),
-        "{} {args:?} failed ({}):\n{}\n{}",
-        program.display(),
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 /// `sins-align simulate --scenario sway --duration 120 --out DIR`: returns DIR/imu.csv.
 fn simulate(dir: &TempDir) -> PathBuf {
@@ -528,6 +355,7 @@ fn check_matches_offline(rows: &[Row], offline: &[AttitudeRow]) {
 
 #[test]
 fn streamed_attitude_matches_the_offline_tool_and_nothing_is_lost() {
+    let _turn = serial();
     let dir = TempDir::new("offline");
     let imu = simulate(&dir);
     let offline = align_offline(&imu, &dir.path("att.csv"));
@@ -537,6 +365,7 @@ fn streamed_attitude_matches_the_offline_tool_and_nothing_is_lost() {
 
 #[test]
 fn parallel_axes_are_bit_identical_to_inline() {
+    let _turn = serial();
     let dir = TempDir::new("parallel");
     let imu = simulate(&dir);
     let offline = align_offline(&imu, &dir.path("att.csv"));
@@ -600,6 +429,7 @@ fn record_round_trip(dir: &TempDir) -> (PathBuf, Streamed) {
 
 #[test]
 fn a_recording_replays_to_the_same_attitude() {
+    let _turn = serial();
     let dir = TempDir::new("record");
     record_round_trip(&dir);
 }
@@ -609,6 +439,7 @@ fn a_recording_replays_to_the_same_attitude() {
 /// bit-identical to the streamed one.
 #[test]
 fn the_offline_tool_on_a_recording_is_bit_identical_to_the_stream() {
+    let _turn = serial();
     let dir = TempDir::new("offline-bin");
     let (rec, streamed) = record_round_trip(&dir);
     let offline = align_offline(&rec, &dir.path("att-bin.csv"));
@@ -638,6 +469,7 @@ fn the_offline_tool_on_a_recording_is_bit_identical_to_the_stream() {
 
 #[test]
 fn rejected_samples_are_counted_by_reason_and_never_answered() {
+    let _turn = serial();
     let dir = TempDir::new("rejected");
     let prefix = unique_prefix("rejected");
     // alignd expects 100 Hz; every 200 Hz sample has a bad interval.
@@ -711,6 +543,7 @@ fn rejected_samples_are_counted_by_reason_and_never_answered() {
 
 #[test]
 fn sigterm_and_sigint_stop_alignd_cleanly_with_exit_code_0() {
+    let _turn = serial();
     let dir = TempDir::new("signals");
     for signal in ["TERM", "INT"] {
         let prefix = unique_prefix(&format!("sig{signal}"));
@@ -768,6 +601,7 @@ fn sigterm_and_sigint_stop_alignd_cleanly_with_exit_code_0() {
 
 #[test]
 fn a_restart_request_restarts_the_alignment_without_losing_samples() {
+    let _turn = serial();
     let dir = TempDir::new("restart");
     let prefix = unique_prefix("restart");
     let bin = dir.path("attitude.bin");

@@ -245,18 +245,41 @@ impl<T: Topic> Subscriber<T> {
                 service: self.service.clone(),
                 source,
             })?;
+        let interrupted = self.interrupted_by(result);
         drop(tick);
-        self.interrupted_by(result)
+        interrupted
     }
 
+    /// `Err(Interrupted)` for SIGINT/SIGTERM. Call with an attachment still attached.
+    ///
+    /// iceoryx2 reports any signal that interrupts the wait (`EINTR`) as
+    /// [`WaitSetRunResult::Interrupt`], also SIGCONT after SIGSTOP (a stalled process
+    /// continuing) or SIGCHLD; only SIGINT and SIGTERM mean "stop". A zero-timeout round tells
+    /// them apart: it starts by asking iceoryx2's signal handler whether a termination was
+    /// requested.
     fn interrupted_by(&self, result: WaitSetRunResult) -> Result<(), ClientError> {
-        match result {
-            WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest => {
-                Err(ClientError::Interrupted {
+        let result = match result {
+            WaitSetRunResult::Interrupt => self
+                .waitset
+                .wait_and_process_once_with_timeout(
+                    |_| CallbackProgression::Continue,
+                    Duration::ZERO,
+                )
+                .map_err(|source| ClientError::Wait {
                     service: self.service.clone(),
-                })
-            }
-            WaitSetRunResult::StopRequest | WaitSetRunResult::AllEventsHandled => Ok(()),
+                    source,
+                })?,
+            other => other,
+        };
+        match result {
+            WaitSetRunResult::TerminationRequest => Err(ClientError::Interrupted {
+                service: self.service.clone(),
+            }),
+            // Another signal in between: the caller waits again, and that wait sees a
+            // termination request.
+            WaitSetRunResult::Interrupt
+            | WaitSetRunResult::StopRequest
+            | WaitSetRunResult::AllEventsHandled => Ok(()),
         }
     }
 }

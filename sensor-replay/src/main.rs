@@ -4,9 +4,11 @@
 //! ```text
 //! sensor-replay play --input IMU.csv|FILE.bin [--speed 1|N|max] [--service-prefix P]
 //! sensor-replay play --scenario NAME [--duration S] [--seed N] [--speed 1|N|max]
+//!                    [--inject nan@K,gap@K:N,...] [--from K]
 //! sensor-replay record --service-prefix P --out FILE.bin [--count N] [--duration-s S]
 //! ```
 
+mod inject;
 mod play;
 mod record;
 mod source;
@@ -81,6 +83,15 @@ struct PlayArgs {
     /// Fail if alignd answers nothing for this long while the window is full, s.
     #[arg(long, value_name = "S", default_value_t = 5.0)]
     answer_timeout_s: f64,
+    /// Inject faults at source sample index K (comma-separated, repeatable): nan@K, inf@K,
+    /// spike@K, backwards@K, repeat@K, future@K, interval@K, layout@K, gap@K:N (N samples not sent),
+    /// timegap@K:N (not sent, seq kept contiguous).
+    #[arg(long, value_name = "SPEC")]
+    inject: Vec<String>,
+    /// Start at source sample index K, keeping the source's seq and times (resume a stream
+    /// after a crashed replay).
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    from: usize,
 }
 
 #[derive(Debug, Args)]
@@ -134,6 +145,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 (Some(path), _) => source::from_file(path)?,
                 (None, Some(name)) => source::from_scenario(name, args.duration, args.seed)?,
                 (None, None) => anyhow::bail!("give --input or --scenario"),
+            };
+            let faults = inject::parse(&args.inject)?;
+            let samples = if faults.is_empty() && args.from == 0 {
+                samples
+            } else {
+                if !faults.is_empty() {
+                    tracing::warn!(?faults, "injecting faults");
+                }
+                inject::apply(&samples, &faults, args.from)?
             };
             let options = play::Options {
                 prefix,

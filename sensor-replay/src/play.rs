@@ -20,6 +20,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
 use hdrhistogram::Histogram;
+use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
 use sins_align_client::services::{open_or_create_attitude, open_or_create_imu, DataService};
 use sins_align_client::{create_node, AttitudeSample, AttitudeSubscriber, ImuPublisher, WaitMode};
@@ -238,7 +239,7 @@ pub fn play(samples: &[WireImu], options: &Options) -> anyhow::Result<Summary> {
     let mut last_send = start;
     let mut stalled_since: Option<Instant> = None;
     'samples: for (k, sample) in samples.iter().enumerate() {
-        if k % SIGNAL_CHECK_EVERY == 0 && node.wait(Duration::ZERO).is_err() {
+        if k % SIGNAL_CHECK_EVERY == 0 && terminated(&node, Duration::ZERO) {
             summary.interrupted = true;
             break;
         }
@@ -345,9 +346,23 @@ fn wait_for_subscribers(
                 options.prefix
             );
         }
-        if node.wait(Duration::from_millis(10)).is_err() {
+        if terminated(node, Duration::from_millis(10)) {
             return Ok(false);
         }
+    }
+}
+
+/// Sleeps on the node for `cycle`; `true` once SIGINT or SIGTERM arrived. iceoryx2 reports any
+/// signal that cuts the sleep short as `Interrupt`, also SIGCONT after SIGSTOP: a zero-length
+/// second wait asks its signal handler whether it was a termination request.
+fn terminated(node: &Node<ipc::Service>, cycle: Duration) -> bool {
+    match node.wait(cycle) {
+        Ok(()) => false,
+        Err(NodeWaitFailure::Interrupt) => matches!(
+            node.wait(Duration::ZERO),
+            Err(NodeWaitFailure::TerminationRequest)
+        ),
+        Err(_) => true,
     }
 }
 

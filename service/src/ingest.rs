@@ -185,6 +185,9 @@ pub struct Ingest {
     rejected_since: u64,
     /// The next accepted sample starts a new alignment (no bridging decision).
     fresh: bool,
+    /// The current run of samples rejected as [`Reject::TimeBackwards`] that form a consistent
+    /// stream of their own (`seq` +1 and time advancing each): (length, seq, t_ns of the last).
+    backwards_run: Option<(u64, u64, u64)>,
     bursts: [Option<Burst>; 5],
 }
 
@@ -199,6 +202,7 @@ impl Ingest {
             seq_missing: 0,
             rejected_since: 0,
             fresh: true,
+            backwards_run: None,
             bursts: [None; 5],
         }
     }
@@ -218,15 +222,26 @@ impl Ingest {
     pub fn check(&mut self, raw: &WireImu) -> Verdict {
         self.counters.received += 1;
         if let Some(step) = self.last_seq.and_then(|last| raw.seq.checked_sub(last)) {
-            self.seq_missing += step.saturating_sub(1);
+            // Saturating: a corrupted seq (e.g. u64::MAX) must not overflow the counters.
+            self.seq_missing = self.seq_missing.saturating_add(step.saturating_sub(1));
         }
         self.last_seq = Some(raw.seq);
         match self.classify(raw) {
             Err((reason, detail)) => {
+                self.backwards_run = match (reason, self.backwards_run) {
+                    (Reject::TimeBackwards, Some((n, seq, t_ns)))
+                        if raw.seq == seq.wrapping_add(1) && raw.t_ns > t_ns =>
+                    {
+                        Some((n + 1, raw.seq, raw.t_ns))
+                    }
+                    (Reject::TimeBackwards, _) => Some((1, raw.seq, raw.t_ns)),
+                    _ => None,
+                };
                 self.reject(raw.seq, reason, &detail);
                 Verdict::Reject(reason)
             }
             Ok((sample, new_stream)) => {
+                self.backwards_run = None;
                 let restart = self.accept(raw, sample.t, new_stream);
                 Verdict::Accept { sample, restart }
             }
@@ -274,6 +289,12 @@ impl Ingest {
         let mut new_stream = false;
         if let Some((last_ns, last_t)) = self.last_accepted {
             if raw.t_ns < last_ns && raw.seq == 0 {
+                new_stream = true;
+            } else if raw.t_ns <= last_ns && self.resyncs(raw) {
+                // More than `max_bridged` samples in a row are consistent among themselves
+                // but behind the last accepted one: that one was the outlier (a corrupted
+                // timestamp far in the future) or the source restarted with a new seq. Follow
+                // the stream rather than reject it forever.
                 new_stream = true;
             } else if raw.t_ns <= last_ns {
                 return Err((
@@ -324,6 +345,17 @@ impl Ingest {
         Ok((sample, new_stream))
     }
 
+    /// Whether `raw` continues a run of more than `max_bridged` consistent samples rejected as
+    /// going back in time.
+    fn resyncs(&self, raw: &WireImu) -> bool {
+        matches!(
+            self.backwards_run,
+            Some((n, seq, t_ns)) if n > self.limits.max_bridged
+                && raw.seq == seq.wrapping_add(1)
+                && raw.t_ns > t_ns
+        )
+    }
+
     fn reject(&mut self, seq: u64, reason: Reject, detail: &str) {
         self.counters.rejected[reason.index()] += 1;
         self.rejected_since += 1;
@@ -369,7 +401,8 @@ impl Ingest {
             info!(
                 seq = raw.seq,
                 t_ns = raw.t_ns,
-                "the IMU stream started over (seq 0, earlier time): restarting the alignment"
+                "the IMU stream started over (seq 0 or a consistent run of samples before the \
+                 last accepted time): restarting the alignment"
             );
             restart = Some(RestartCause::NewStream);
         } else if let Some((last_ns, _)) = self.last_accepted {
@@ -380,7 +413,8 @@ impl Ingest {
                 .max(hole.saturating_sub(self.rejected_since));
             if missing > 0 {
                 self.counters.gaps += 1;
-                self.counters.missing_samples += missing;
+                self.counters.missing_samples =
+                    self.counters.missing_samples.saturating_add(missing);
             }
             if hole > self.limits.max_bridged && !self.fresh {
                 warn!(
@@ -431,6 +465,7 @@ const CONTROL_PERIOD: Duration = Duration::from_millis(50);
 pub fn serve(settings: &Settings, out: Sender<Input>) -> anyhow::Result<()> {
     // Default signal handling: SIGINT/SIGTERM end the subscriber's wait with `Interrupted`.
     let node = create_node("alignd")?;
+    wait_for_answers(&node, &settings.prefix)?;
     let mut imu = ImuSubscriber::open_with_node(&node, &settings.prefix, WaitMode::Event)?;
     let control = ControlListener::open_with_node(&node, &settings.prefix)?;
     info!(
@@ -452,6 +487,7 @@ pub fn serve(settings: &Settings, out: Sender<Input>) -> anyhow::Result<()> {
             next_control = now + CONTROL_PERIOD;
         }
         if now >= next_status {
+            clean_up_dead_nodes(&node);
             send(&out, Msg::Status(ingest.counters()))?;
             next_status += settings.status_interval;
             if next_status <= now {
@@ -475,6 +511,48 @@ pub fn serve(settings: &Settings, out: Sender<Input>) -> anyhow::Result<()> {
             }
             Err(e) => return Err(e.into()),
         }
+    }
+}
+
+/// How long the ingest stage waits for the publish stage's `P/attitude` publisher.
+const PUBLISHER_WAIT: Duration = Duration::from_secs(10);
+
+/// Waits until `P/attitude` has a publisher (the publish stage, started at the same time)
+/// before subscribing to `P/imu`: a source such as `sensor-replay` starts sending once `P/imu`
+/// has a subscriber and then paces itself by the answers, so alignd must be able to answer by
+/// then. Gives up (with a warning) after [`PUBLISHER_WAIT`]; the publish stage reports its own
+/// error.
+fn wait_for_answers(
+    node: &iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
+    prefix: &str,
+) -> anyhow::Result<()> {
+    use iceoryx2::service::port_factory::PortFactory as _;
+    let attitude = sins_align_client::services::open_or_create_attitude(node, prefix)?;
+    let start = Instant::now();
+    while attitude.samples.dynamic_config().number_of_publishers() == 0 {
+        if start.elapsed() > PUBLISHER_WAIT {
+            warn!(
+                "no publisher on {} after {PUBLISHER_WAIT:?}: subscribing to the IMU anyway",
+                attitude.name
+            );
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Ok(())
+}
+
+/// Removes the iceoryx2 resources of peers killed without releasing them (a replay or a
+/// consumer after SIGKILL): their ports stop counting against the services' limits, so a new
+/// replay can publish at once.
+fn clean_up_dead_nodes(node: &iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>) {
+    let cleanup = node.try_cleanup_dead_nodes();
+    if cleanup.cleanups > 0 || cleanup.failed_cleanups > 0 {
+        warn!(
+            cleanups = cleanup.cleanups,
+            failed = cleanup.failed_cleanups,
+            "removed the iceoryx2 resources of dead node(s) (a peer was killed)"
+        );
     }
 }
 
@@ -649,6 +727,55 @@ mod tests {
         );
         assert_balanced(&i);
         assert_eq!(i.counters().missing_samples, 0);
+    }
+
+    #[test]
+    fn a_timestamp_far_in_the_future_does_not_block_the_stream_for_ever() {
+        let mut i = ingest();
+        for k in 0..10 {
+            accept(&mut i, &sample(k, k));
+        }
+        // One corrupted timestamp an hour ahead: accepted (a long gap, restart) ...
+        let future = sample(10, 10).with_t(3_600_000_000_000);
+        assert!(matches!(
+            accept(&mut i, &future),
+            Some(RestartCause::Gap { .. })
+        ));
+        // ... then the real stream is behind it: rejected while it could be a burst of
+        // repeats, followed once more than 20 consistent samples say otherwise.
+        for k in 11..32 {
+            assert_eq!(
+                i.check(&sample(k, k)),
+                Verdict::Reject(Reject::TimeBackwards),
+                "{k}"
+            );
+        }
+        assert_eq!(
+            accept(&mut i, &sample(32, 32)),
+            Some(RestartCause::NewStream)
+        );
+        assert_eq!(accept(&mut i, &sample(33, 33)), None);
+        assert_eq!(i.counters().rejected(Reject::TimeBackwards), 21);
+        assert_balanced(&i);
+        // An isolated backwards sample is still only rejected.
+        assert_eq!(
+            i.check(&sample(34, 30)),
+            Verdict::Reject(Reject::TimeBackwards)
+        );
+        assert_eq!(accept(&mut i, &sample(35, 35)), None);
+    }
+
+    #[test]
+    fn a_corrupted_seq_does_not_overflow_the_counters() {
+        let mut i = ingest();
+        accept(&mut i, &sample(0, 0));
+        accept(&mut i, &sample(u64::MAX, 1));
+        accept(&mut i, &sample(u64::MAX - 1, 2).with_t(3 * DT));
+        accept(&mut i, &sample(u64::MAX, 3).with_t(4 * DT));
+        let c = i.counters();
+        assert_eq!(c.accepted, 4);
+        assert_eq!(c.missing_samples, u64::MAX - 1);
+        assert_balanced(&i);
     }
 
     trait WithT {

@@ -150,11 +150,49 @@ fn serve(config: Config) -> anyhow::Result<()> {
     // Load iceoryx2's global config once, here: the stage threads would otherwise race to do
     // it and log a misleading "Using config file" next to "No config file was loaded".
     iceoryx2::config::Config::global_config();
+    clean_up_dead_nodes()?;
     pipeline::run(
         &settings,
         |out| ingest::serve(&ingest, out),
         |input| publish::serve(&publish, input),
     )?;
     info!("alignd stopped cleanly");
+    Ok(())
+}
+
+/// Removes the iceoryx2 resources of processes that died without releasing them (a previous
+/// alignd killed with SIGKILL, a crashed replay or consumer), so that this alignd can take the
+/// single `P/attitude` and `P/status` publisher slots again and the services' port counts are
+/// right. Subscribers of the dead alignd stay connected to the services and receive from this
+/// one. The ingest stage repeats the cleanup once per status interval.
+fn clean_up_dead_nodes() -> anyhow::Result<()> {
+    use iceoryx2::node::NodeView;
+    use iceoryx2::prelude::*;
+    let node = sins_align_client::create_node("alignd-cleanup")?;
+    let mut dead = Vec::new();
+    let listed = Node::<ipc::Service>::list(node.config(), |state| {
+        if let NodeState::Dead(view) = state {
+            let name = view
+                .details()
+                .as_ref()
+                .map(|d| d.name().to_string())
+                .unwrap_or_else(|| "?".into());
+            dead.push(format!("{name} ({:?})", view.id()));
+        }
+        CallbackProgression::Continue
+    });
+    if let Err(e) = listed {
+        tracing::warn!("cannot list iceoryx2 nodes: {e:?}");
+    }
+    let cleanup = node.try_cleanup_dead_nodes();
+    if !dead.is_empty() || cleanup.cleanups > 0 || cleanup.failed_cleanups > 0 {
+        tracing::warn!(
+            cleanups = cleanup.cleanups,
+            failed = cleanup.failed_cleanups,
+            "removed the iceoryx2 resources of {} dead node(s): {}",
+            dead.len(),
+            dead.join(", ")
+        );
+    }
     Ok(())
 }

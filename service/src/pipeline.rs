@@ -11,10 +11,20 @@
 //!                                                └▶ axis 2 ┘ one AxisStage each
 //! ```
 //!
-//! Each box is a thread; `q` is a bounded crossbeam channel of `queue_capacity` messages. A full
-//! queue blocks the stage before it (backpressure), so nothing is dropped inside the daemon;
-//! when the ingest stage itself falls behind, iceoryx2's safe overflow drops the oldest IMU
-//! samples, which the ingest stage counts from the sequence gaps.
+//! `q` is a bounded crossbeam channel of `queue_capacity` messages. A full queue blocks the
+//! stage before it (backpressure), so nothing is dropped inside the daemon; when the ingest
+//! stage itself falls behind, iceoryx2's safe overflow drops the oldest IMU samples, which the
+//! ingest stage counts from the sequence gaps.
+//!
+//! The three method stages ([`Mechanise`], [`InlineAxes`] or the axis workers, [`Solve`]) each
+//! implement one [`Stage::step`]. Where they run:
+//! - **by default, run to completion**: ingest is one thread, and the publish thread runs the
+//!   three method stages inline on each message it takes from the ingest queue ([`Outputs`]),
+//!   then publishes. One thread wake-up per sample between `P/imu` and `P/attitude` instead of
+//!   four: on a 2-vCPU machine each wake-up of a sleeping thread costs tens of µs, the
+//!   arithmetic about 4 µs (BENCHMARKS.md);
+//! - **with `--parallel-axes`**: every box is a thread, and the axes stage fans each epoch out
+//!   to three worker threads.
 //!
 //! Three kinds of message flow through every stage, in order ([`Msg`]): one per accepted IMU
 //! sample (so every accepted sample gets exactly one attitude answer), restart markers (each
@@ -27,14 +37,16 @@
 //! samples, with or without parallel axes (see the tests below).
 //!
 //! The stages end in order when the ingest stage ends (SIGINT/SIGTERM): each one drains its
-//! queue, then closes the next.
+//! queue, then closes the next (run to completion: the publish thread drains the ingest queue).
 
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
 use std::thread;
 
 use crossbeam::channel::{bounded, Receiver, Sender};
 use sins_align::identification::AxisSnapshot;
-use sins_align::mechanisation::Epoch;
-use sins_align::methods::{lockstep, AxisStage, Stages};
+use sins_align::mechanisation::{Epoch, Mechanisation};
+use sins_align::methods::{lockstep, AxisStage, Solver, Stages};
 use sins_align::{build, Estimate, ImuSample, MethodOptions};
 use tracing::warn;
 
@@ -144,48 +156,51 @@ pub struct Settings {
 /// Runs the pipeline until `source` returns and everything it sent has left `sink`.
 ///
 /// `source` and `sink` run on their own threads (the IPC ports are `!Send`, so they create
-/// them there). Returns the first stage failure that is not just a consequence of another
-/// stage ending; the others are logged.
+/// them there). Without `parallel_axes` the method stages run to completion on the sink's
+/// thread, inside [`Outputs`]; with it each stage has its own thread. Returns the first stage
+/// failure that is not just a consequence of another stage ending; the others are logged.
 pub fn run<Src, Snk>(settings: &Settings, source: Src, sink: Snk) -> anyhow::Result<()>
 where
     Src: FnOnce(Sender<Input>) -> anyhow::Result<()> + Send,
-    Snk: FnOnce(Receiver<Output>) -> anyhow::Result<()> + Send,
+    Snk: FnOnce(Outputs) -> anyhow::Result<()> + Send,
 {
     let capacity = settings.queue_capacity.max(1);
-    let (input_tx, input_rx) = bounded::<Input>(capacity);
-    let (mech_tx, mech_rx) = bounded::<Msg<Mechanised>>(capacity);
-    let (axes_tx, axes_rx) = bounded::<Msg<Identified>>(capacity);
-    let (solved_tx, solved_rx) = bounded::<Output>(capacity);
     let method = &settings.method;
-    let parallel = settings.parallel_axes;
-
-    let results = thread::scope(|scope| {
-        [
-            spawn_stage(scope, "ingest", move || source(input_tx)),
-            spawn_stage(scope, "mechanisation", move || {
-                mechanise(method, input_rx, mech_tx)
-            }),
-            spawn_stage(scope, "axes", move || {
-                identify(method, parallel, capacity, mech_rx, axes_tx)
-            }),
-            spawn_stage(scope, "solve", move || solve(method, axes_rx, solved_tx)),
-            spawn_stage(scope, "publish", move || sink(solved_rx)),
-        ]
-        .into_iter()
-        .map(|spawned| match spawned {
-            Ok((name, handle)) => (
-                name,
-                handle
-                    .join()
-                    .unwrap_or_else(|_| Err(anyhow::anyhow!("the {name} thread panicked"))),
-            ),
-            Err(e) => (
-                "spawn",
-                Err(anyhow::anyhow!("cannot start a pipeline thread: {e}")),
-            ),
+    let (input_tx, input_rx) = bounded::<Input>(capacity);
+    let results = if settings.parallel_axes {
+        let (mech_tx, mech_rx) = bounded::<Msg<Mechanised>>(capacity);
+        let (axes_tx, axes_rx) = bounded::<Msg<Identified>>(capacity);
+        let (solved_tx, solved_rx) = bounded::<Output>(capacity);
+        thread::scope(|scope| {
+            join_stages(vec![
+                spawn_stage(scope, "ingest", move || source(input_tx)),
+                spawn_stage(scope, "mechanisation", move || {
+                    pump(Mechanise::new(method)?, input_rx, mech_tx)
+                }),
+                spawn_stage(scope, "axes", move || {
+                    identify(method, capacity, mech_rx, axes_tx)
+                }),
+                spawn_stage(scope, "solve", move || {
+                    pump(Solve::new(method)?, axes_rx, solved_tx)
+                }),
+                spawn_stage(scope, "publish", move || sink(Outputs::queued(solved_rx))),
+            ])
         })
-        .collect::<Vec<_>>()
-    });
+    } else {
+        let failure = Arc::new(Mutex::new(None));
+        let outputs = Outputs::inline(method, input_rx, Arc::clone(&failure))?;
+        let mut results = thread::scope(|scope| {
+            join_stages(vec![
+                spawn_stage(scope, "ingest", move || source(input_tx)),
+                spawn_stage(scope, "publish", move || sink(outputs)),
+            ])
+        });
+        let failed = failure.lock().ok().and_then(|mut f| f.take());
+        if let Some(e) = failed {
+            results.insert(0, ("alignment", Err(e)));
+        }
+        results
+    };
     let mut first = None;
     for (stage, result) in results {
         match result {
@@ -199,31 +214,195 @@ where
 }
 
 type StageHandle<'scope> = thread::ScopedJoinHandle<'scope, anyhow::Result<()>>;
+type Spawned<'scope> = std::io::Result<(&'static str, StageHandle<'scope>)>;
 
 /// Starts one stage on a named thread (`alignd-<name>`, shown in the logs).
 fn spawn_stage<'scope>(
     scope: &'scope thread::Scope<'scope, '_>,
     name: &'static str,
     stage: impl FnOnce() -> anyhow::Result<()> + Send + 'scope,
-) -> std::io::Result<(&'static str, StageHandle<'scope>)> {
+) -> Spawned<'scope> {
     thread::Builder::new()
         .name(format!("alignd-{name}"))
         .spawn_scoped(scope, stage)
         .map(|handle| (name, handle))
 }
 
-/// Mechanisation stage: IMU samples → b0 epochs.
-fn mechanise(
-    method: &Method,
-    input: Receiver<Input>,
-    out: Sender<Msg<Mechanised>>,
+/// Waits for every stage thread; each stage's result by name.
+fn join_stages(spawned: Vec<Spawned<'_>>) -> Vec<(&'static str, anyhow::Result<()>)> {
+    spawned
+        .into_iter()
+        .map(|spawned| match spawned {
+            Ok((name, handle)) => (
+                name,
+                handle
+                    .join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("the {name} thread panicked"))),
+            ),
+            Err(e) => (
+                "spawn",
+                Err(anyhow::anyhow!("cannot start a pipeline thread: {e}")),
+            ),
+        })
+        .collect()
+}
+
+/// One method stage: turns each incoming message into the next stage's messages, in order.
+trait Stage {
+    /// What comes in.
+    type In;
+    /// What goes out.
+    type Out;
+    /// Handles one message, passing what it produces to `emit` (usually one message).
+    fn step(
+        &mut self,
+        msg: Msg<Self::In>,
+        emit: &mut dyn FnMut(Msg<Self::Out>) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()>;
+}
+
+/// A stage on its own thread: from its input queue to its output queue until the input closes.
+fn pump<S: Stage>(
+    mut stage: S,
+    input: Receiver<Msg<S::In>>,
+    out: Sender<Msg<S::Out>>,
 ) -> anyhow::Result<()> {
-    let mut mech = method.build()?.mechanisation;
     for msg in input {
+        stage.step(msg, &mut |m| Ok(send(&out, m)?))?;
+    }
+    Ok(())
+}
+
+/// What the sink (the publish stage) reads: the solved samples, restart markers and counter
+/// snapshots, in input order.
+///
+/// Either the solve stage's queue (`--parallel-axes`), or the ingest queue with the three
+/// method stages run to completion on the caller's thread as each message arrives: one
+/// thread wake-up per sample between ingest and publish instead of four.
+pub struct Outputs {
+    source: Source,
+    /// Produced but not yet read (a stage may emit more than one message per input).
+    pending: VecDeque<Output>,
+}
+
+enum Source {
+    /// The solve stage's queue.
+    Queued(Receiver<Output>),
+    /// The ingest queue and the method stages.
+    Inline {
+        input: Receiver<Input>,
+        stages: Box<InlineStages>,
+        /// Where a stage failure goes; the iteration then ends.
+        failure: Arc<Mutex<Option<anyhow::Error>>>,
+    },
+}
+
+/// Mechanisation, inline axes and solve, composed.
+struct InlineStages {
+    mechanise: Mechanise,
+    axes: InlineAxes,
+    solve: Solve,
+}
+
+impl Outputs {
+    fn queued(rx: Receiver<Output>) -> Outputs {
+        Outputs {
+            source: Source::Queued(rx),
+            pending: VecDeque::new(),
+        }
+    }
+
+    fn inline(
+        method: &Method,
+        input: Receiver<Input>,
+        failure: Arc<Mutex<Option<anyhow::Error>>>,
+    ) -> anyhow::Result<Outputs> {
+        let stages = InlineStages {
+            mechanise: Mechanise::new(method)?,
+            axes: InlineAxes::new(method)?,
+            solve: Solve::new(method)?,
+        };
+        Ok(Outputs {
+            source: Source::Inline {
+                input,
+                stages: Box::new(stages),
+                failure,
+            },
+            pending: VecDeque::new(),
+        })
+    }
+}
+
+impl Iterator for Outputs {
+    type Item = Output;
+
+    fn next(&mut self) -> Option<Output> {
+        loop {
+            if let Some(msg) = self.pending.pop_front() {
+                return Some(msg);
+            }
+            match &mut self.source {
+                Source::Queued(rx) => return rx.recv().ok(),
+                Source::Inline {
+                    input,
+                    stages,
+                    failure,
+                } => {
+                    let msg = input.recv().ok()?;
+                    let InlineStages {
+                        mechanise,
+                        axes,
+                        solve,
+                    } = &mut **stages;
+                    let pending = &mut self.pending;
+                    let stepped = mechanise.step(msg, &mut |m| {
+                        axes.step(m, &mut |i| {
+                            solve.step(i, &mut |o| {
+                                pending.push_back(o);
+                                Ok(())
+                            })
+                        })
+                    });
+                    if let Err(e) = stepped {
+                        if let Ok(mut slot) = failure.lock() {
+                            slot.get_or_insert(e);
+                        }
+                        return None;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Mechanisation stage: IMU samples → b0 epochs.
+struct Mechanise {
+    method: Method,
+    mech: Mechanisation,
+}
+
+impl Mechanise {
+    fn new(method: &Method) -> anyhow::Result<Mechanise> {
+        Ok(Mechanise {
+            method: method.clone(),
+            mech: method.build()?.mechanisation,
+        })
+    }
+}
+
+impl Stage for Mechanise {
+    type In = Accepted;
+    type Out = Mechanised;
+
+    fn step(
+        &mut self,
+        msg: Input,
+        emit: &mut dyn FnMut(Msg<Mechanised>) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
         let msg = match msg {
-            Msg::Sample(Accepted { id, sample }) => match mech.push(&sample) {
+            Msg::Sample(Accepted { id, sample }) => match self.mech.push(&sample) {
                 Ok(epoch) => {
-                    let start = mech.start_time().unwrap_or(sample.t - sample.dt);
+                    let start = self.mech.start_time().unwrap_or(sample.t - sample.dt);
                     Msg::Sample(Mechanised {
                         id,
                         elapsed_s: sample.t - start,
@@ -235,8 +414,8 @@ fn mechanise(
                         seq = id.seq,
                         "the mechanisation refused an accepted sample: {e}"
                     );
-                    mech = method.build()?.mechanisation;
-                    send(&out, Msg::Restart(RestartCause::Mechanisation(e)))?;
+                    self.mech = self.method.build()?.mechanisation;
+                    emit(Msg::Restart(RestartCause::Mechanisation(e)))?;
                     Msg::Sample(Mechanised {
                         id,
                         elapsed_s: 0.0,
@@ -245,41 +424,56 @@ fn mechanise(
                 }
             },
             Msg::Restart(cause) => {
-                mech = method.build()?.mechanisation;
+                self.mech = self.method.build()?.mechanisation;
                 Msg::Restart(cause)
             }
             Msg::Status(counters) => Msg::Status(counters),
         };
-        send(&out, msg)?;
+        emit(msg)
     }
-    Ok(())
 }
 
-/// Per-axis identification stage: inline, or fanned out to three workers that each own one
-/// [`AxisStage`]. Methods without axes pass through.
+/// Per-axis identification stage with `--parallel-axes`: fanned out to three workers that each
+/// own one [`AxisStage`]. Methods without axes pass through inline.
 fn identify(
     method: &Method,
-    parallel: bool,
     capacity: usize,
     input: Receiver<Msg<Mechanised>>,
     out: Sender<Msg<Identified>>,
 ) -> anyhow::Result<()> {
-    match (method.build()?.axes, parallel) {
-        (Some(axes), true) => identify_parallel(axes, capacity, input, out),
-        (axes, _) => identify_inline(method, axes, input, out),
+    match method.build()?.axes {
+        Some(axes) => identify_parallel(axes, capacity, input, out),
+        None => pump(InlineAxes::new(method)?, input, out),
     }
 }
 
-fn identify_inline(
-    method: &Method,
-    mut axes: Option<[AxisStage; 3]>,
-    input: Receiver<Msg<Mechanised>>,
-    out: Sender<Msg<Identified>>,
-) -> anyhow::Result<()> {
-    for msg in input {
+/// Per-axis identification stage, the three axes one after the other on this thread.
+struct InlineAxes {
+    method: Method,
+    axes: Option<[AxisStage; 3]>,
+}
+
+impl InlineAxes {
+    fn new(method: &Method) -> anyhow::Result<InlineAxes> {
+        Ok(InlineAxes {
+            method: method.clone(),
+            axes: method.build()?.axes,
+        })
+    }
+}
+
+impl Stage for InlineAxes {
+    type In = Mechanised;
+    type Out = Identified;
+
+    fn step(
+        &mut self,
+        msg: Msg<Mechanised>,
+        emit: &mut dyn FnMut(Msg<Identified>) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
         let msg = match msg {
             Msg::Sample(m) => {
-                let snapshots = match (&m.epoch, axes.as_mut()) {
+                let snapshots = match (&m.epoch, self.axes.as_mut()) {
                     (Some(epoch), Some(a)) => {
                         lockstep([a[0].update(epoch), a[1].update(epoch), a[2].update(epoch)])
                     }
@@ -288,14 +482,13 @@ fn identify_inline(
                 Msg::Sample(identified(m, snapshots))
             }
             Msg::Restart(cause) => {
-                axes = method.build()?.axes;
+                self.axes = self.method.build()?.axes;
                 Msg::Restart(cause)
             }
             Msg::Status(counters) => Msg::Status(counters),
         };
-        send(&out, msg)?;
+        emit(msg)
     }
-    Ok(())
 }
 
 /// A job for one axis worker.
@@ -392,33 +585,48 @@ fn identified(m: Mechanised, axes: Option<[AxisSnapshot; 3]>) -> Identified {
 }
 
 /// Attitude solve stage: the method's solver, one estimate per sample.
-fn solve(
-    method: &Method,
-    input: Receiver<Msg<Identified>>,
-    out: Sender<Output>,
-) -> anyhow::Result<()> {
-    let mut solver = method.build()?.solver;
-    for msg in input {
+struct Solve {
+    method: Method,
+    solver: Box<dyn Solver>,
+}
+
+impl Solve {
+    fn new(method: &Method) -> anyhow::Result<Solve> {
+        Ok(Solve {
+            method: method.clone(),
+            solver: method.build()?.solver,
+        })
+    }
+}
+
+impl Stage for Solve {
+    type In = Identified;
+    type Out = Solved;
+
+    fn step(
+        &mut self,
+        msg: Msg<Identified>,
+        emit: &mut dyn FnMut(Output) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
         let msg = match msg {
             Msg::Sample(s) => {
                 if let Some(epoch) = &s.epoch {
-                    solver.observe(epoch, s.axes.as_ref());
+                    self.solver.observe(epoch, s.axes.as_ref());
                 }
                 Msg::Sample(Solved {
                     id: s.id,
                     elapsed_s: s.elapsed_s,
-                    estimate: solver.solve(),
+                    estimate: self.solver.solve(),
                 })
             }
             Msg::Restart(cause) => {
-                solver = method.build()?.solver;
+                self.solver = self.method.build()?.solver;
                 Msg::Restart(cause)
             }
             Msg::Status(counters) => Msg::Status(counters),
         };
-        send(&out, msg)?;
+        emit(msg)
     }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -599,31 +807,37 @@ mod tests {
     #[test]
     fn a_failing_sink_stops_the_pipeline_with_its_error() {
         let input = samples(2.0);
-        let settings = Settings {
-            method: method("trad", 1),
-            parallel_axes: true,
-            queue_capacity: 4,
-        };
-        let err = run(
-            &settings,
-            |tx| {
-                for (id, sample) in &input {
-                    send(
-                        &tx,
-                        Msg::Sample(Accepted {
-                            id: *id,
-                            sample: *sample,
-                        }),
-                    )?;
-                }
-                Ok(())
-            },
-            |rx| {
-                let _ = rx.recv();
-                anyhow::bail!("disk full")
-            },
-        )
-        .unwrap_err();
-        assert_eq!(format!("{err:#}"), "publish stage: disk full");
+        for parallel_axes in [false, true] {
+            let settings = Settings {
+                method: method("pkf", 1),
+                parallel_axes,
+                queue_capacity: 4,
+            };
+            let err = run(
+                &settings,
+                |tx| {
+                    for (id, sample) in &input {
+                        send(
+                            &tx,
+                            Msg::Sample(Accepted {
+                                id: *id,
+                                sample: *sample,
+                            }),
+                        )?;
+                    }
+                    Ok(())
+                },
+                |mut rx| {
+                    let _ = rx.next();
+                    anyhow::bail!("disk full")
+                },
+            )
+            .unwrap_err();
+            assert_eq!(
+                format!("{err:#}"),
+                "publish stage: disk full",
+                "parallel_axes={parallel_axes}"
+            );
+        }
     }
 }

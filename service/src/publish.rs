@@ -13,7 +13,6 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use crossbeam::channel::Receiver;
 use hdrhistogram::Histogram;
 use sins_align::attitude::{dcm_to_euler, dcm_to_quat, heading};
 use sins_align::io::recording::{
@@ -27,7 +26,7 @@ use sins_align_client::{
 use tracing::{error, info, warn};
 
 use crate::ingest::{Counters, Reject, RestartCause};
-use crate::pipeline::{Msg, Output, Solved};
+use crate::pipeline::{Msg, Outputs, Solved};
 
 /// Builds the attitude answers and tracks the alignment state.
 #[derive(Debug, Clone)]
@@ -281,9 +280,9 @@ impl Recorder {
     }
 }
 
-/// The publish stage: runs until the solve stage closes its queue, then publishes a final
-/// status and closes the recording.
-pub fn serve(settings: &Settings, input: Receiver<Output>) -> anyhow::Result<()> {
+/// The publish stage: runs until the pipeline's outputs end (the stages before it have closed),
+/// then publishes a final status and closes the recording.
+pub fn serve(settings: &Settings, input: Outputs) -> anyhow::Result<()> {
     let node = create_node("alignd")?;
     let mut attitude = AttitudePublisher::open_with_node(&node, &settings.prefix)?;
     let status = StatusPublisher::open_with_node(&node, &settings.prefix)?;

@@ -31,26 +31,51 @@ pub enum FirstVector {
     Current,
 }
 
+/// The rotation-constrained fusion of three axis snapshots (exact models only, see [`fusion`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fused {
+    /// C_{i0}^{b0} fitted to the three axes.
+    pub c_i0_to_b0: Matrix3<f64>,
+    /// Covariance of its error δ (rad², a small rotation in i0).
+    pub cov: Matrix3<f64>,
+}
+
+/// Fuses the snapshots, starting from the TRIAD solution at `t`; `None` for the truncated power basis or
+/// when a covariance is singular. It depends only on the snapshots, so a caller computes it once per
+/// measurement update rather than once per epoch.
+pub fn fuse_axes(
+    model: &Model,
+    earth: &Earth,
+    axes: &[AxisSnapshot; 3],
+    t: f64,
+    first: FirstVector,
+) -> Option<Fused> {
+    let a = model.rotation_coefficients(earth)?;
+    let pairs = model.pairs(earth, t, first);
+    let obs = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].dot_x(w));
+    let start = triad(&pairs.r1, &pairs.r2, &obs(&pairs.w1), &obs(&pairs.w2))?;
+    let (c_i0_to_b0, cov) = fusion::fuse(axes, &a, &start.transpose())?;
+    Some(Fused { c_i0_to_b0, cov })
+}
+
 /// C_{b0}^{i0} from three axis snapshots, with 1σ uncertainties [pitch-like, roll-like, yaw-like] (rad).
 ///
 /// The σ are formal: each axis's parameter covariance P_i (scaled by its innovation variance where P is
 /// relative), propagated to the tilt of the first vector and the rotation of the second about it.
-/// With `fused` (exact models only), the heading comes from the rotation-constrained fusion of the three
-/// axes ([`fusion::fuse`]) and the first vector still sets the level.
+/// With `fused` (from [`fuse_axes`] on the same snapshots), the heading comes from the
+/// rotation-constrained fusion of the three axes and the first vector still sets the level.
 pub fn reconstruct(
     model: &Model,
     earth: &Earth,
     axes: &[AxisSnapshot; 3],
     t2: f64,
     first: FirstVector,
-    fused: bool,
+    fused: Option<&Fused>,
 ) -> Option<(Matrix3<f64>, Vector3<f64>)> {
     let pairs = model.pairs(earth, t2, first);
     let obs = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].dot_x(w));
     let (o1, o2) = (obs(&pairs.w1), obs(&pairs.w2));
-    let c_b0_to_i0 = triad(&pairs.r1, &pairs.r2, &o1, &o2)?;
-    if let (true, Some(a)) = (fused, model.rotation_coefficients(earth)) {
-        let (c_i0_to_b0, cov) = fusion::fuse(axes, &a, &c_b0_to_i0.transpose())?;
+    if let Some(Fused { c_i0_to_b0, cov }) = fused {
         let east = Vector3::y();
         let c = triad(&pairs.r1, &east, &o1, &(c_i0_to_b0 * east))?;
         // δ is a rotation in i0; project on the body's t0 right and forward axes and on up at t0.
@@ -63,6 +88,7 @@ pub fn reconstruct(
         );
         return Some((c, sigma));
     }
+    let c_b0_to_i0 = triad(&pairs.r1, &pairs.r2, &o1, &o2)?;
 
     // Formal uncertainty: independent axes, var(o_k)_i = w_kᵀ P_i w_k · s_i².
     let var = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].quadratic_form(w));

@@ -4,7 +4,9 @@
 use super::MethodOptions;
 use super::{estimate_from, Estimate, Solver};
 use crate::earth::Earth;
-use crate::identification::{reconstruct, AxisSnapshot, Disturbance, FirstVector, Model, NoiseLaw};
+use crate::identification::{
+    fuse_axes, reconstruct, AxisSnapshot, Disturbance, FirstVector, Fused, Model, NoiseLaw,
+};
 use crate::mechanisation::Epoch;
 
 /// Model, filter law and reconstruction of one identification method.
@@ -91,6 +93,8 @@ pub struct Identified {
     epoch: Option<Epoch>,
     /// The latest snapshots of the three axes (updated every measurement interval).
     axes: Option<[AxisSnapshot; 3]>,
+    /// Their fusion, when the method fuses (recomputed with the snapshots, not per epoch).
+    fused: Option<Fused>,
 }
 
 impl Identified {
@@ -102,6 +106,7 @@ impl Identified {
             start_s,
             epoch: None,
             axes: None,
+            fused: None,
         }
     }
 }
@@ -115,6 +120,10 @@ impl Solver for Identified {
         self.epoch = Some(*epoch);
         if let Some(axes) = axes {
             self.axes = Some(*axes);
+            if self.config.fused {
+                let c = &self.config;
+                self.fused = fuse_axes(&c.model, &self.earth, axes, epoch.t, c.first);
+            }
         }
     }
 
@@ -129,7 +138,11 @@ impl Solver for Identified {
             axes,
             epoch.t,
             self.config.first,
-            self.config.fused,
+            if self.config.fused {
+                Some(self.fused.as_ref()?)
+            } else {
+                None
+            },
         )?;
         Some(estimate_from(&self.earth, epoch, &c, sigma))
     }

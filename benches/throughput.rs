@@ -1,0 +1,377 @@
+//! Batch throughput and daemon memory (issue 4, items 2 and 3).
+//!
+//! 1. Offline samples per second per method on one thread (`Aligner::push`, one estimate every
+//!    0.5 s of data as the attitude CSV needs), and for the identification methods with the
+//!    three per-axis identifications on three worker threads fed epoch by epoch, exactly as
+//!    `alignd --parallel-axes` feeds them (checked bit-identical to the one-thread run); and on
+//!    one thread with an estimate for every sample, as `alignd` answers.
+//! 2. The whole `sins-align align` process on a 1-hour 200 Hz file (720 000 samples, CSV
+//!    written by `sins-align simulate`), wall time.
+//! 3. `alignd`'s resident memory (`VmRSS` in `/proc/<pid>/status`) after start and while
+//!    `sensor-replay` feeds it 1 hour of data at maximum speed.
+//!
+//! ```text
+//! cargo build --release --workspace
+//! cargo bench --bench throughput
+//! ```
+//!
+//! Environment: `THROUGHPUT_SAMPLES` (offline samples per run, default 120 000 = 600 s),
+//! `THROUGHPUT_REPEATS` (runs per method, the median is kept, default 5),
+//! `THROUGHPUT_FILE_SAMPLES` (file and replay length, default 720 000 = 1 h),
+//! `SINS_ALIGN_BIN_DIR` (default `target/release`). Writes
+//! `target/bench-results/throughput.json`.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::thread;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+use rustix::process::{kill_process, Pid, Signal};
+use serde_json::json;
+use sins_align::identification::AxisSnapshot;
+use sins_align::mechanisation::Epoch;
+use sins_align::methods::{build, lockstep, Aligner, AxisStage, Stages};
+use sins_align::sim::{Scenario, Simulator};
+use sins_align::{Estimate, ImuSample, MethodOptions, METHODS};
+
+/// The sample rate of every run, Hz.
+const RATE_HZ: f64 = 200.0;
+
+fn main() -> anyhow::Result<()> {
+    if std::env::args().any(|a| a == "--list") {
+        // `cargo bench -- --list` and `cargo test --benches` probe harness=false benches.
+        return Ok(());
+    }
+    let n = env_count("THROUGHPUT_SAMPLES", 120_000)?;
+    let repeats = env_count("THROUGHPUT_REPEATS", 5)?.max(1);
+    let file_samples = env_count("THROUGHPUT_FILE_SAMPLES", 720_000)?;
+    let bin_dir = std::env::var_os("SINS_ALIGN_BIN_DIR").map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("target/release"),
+        PathBuf::from,
+    );
+    let cpus = thread::available_parallelism().map_or(0, usize::from);
+    println!("throughput: {cpus} CPUs, {n} samples × {repeats} runs per method");
+
+    let samples = simulate(n)?;
+    let mut offline = Vec::new();
+    for name in METHODS {
+        let options = MethodOptions::default();
+        let every = estimate_every();
+        let (one, last) = median_rate(repeats, n, || one_thread(name, &options, &samples, every))?;
+        println!("{name:>5}  1 thread : {:>6.2} M samples/s", one / 1e6);
+        offline.push(json!({"method": name, "threads": 1, "samples_per_s": one}));
+        // What alignd does: an estimate for every sample.
+        let (each, _) = median_rate(repeats, n, || one_thread(name, &options, &samples, 1))?;
+        println!(
+            "{name:>5}  1 thread, an estimate per sample: {:>6.2} M samples/s",
+            each / 1e6
+        );
+        offline.push(json!({
+            "method": name,
+            "threads": 1,
+            "estimate_per_sample": true,
+            "samples_per_s": each,
+        }));
+        if build(name, &options)?.axes.is_some() {
+            let (four, last_parallel) =
+                median_rate(repeats, n, || axis_workers(name, &options, &samples))?;
+            if last_parallel != last {
+                bail!("{name}: the worker-thread estimate differs from the one-thread one");
+            }
+            println!("{name:>5}  4 threads: {:>6.2} M samples/s", four / 1e6);
+            offline.push(json!({"method": name, "threads": 4, "samples_per_s": four}));
+        }
+    }
+
+    let whole = whole_process(&bin_dir, file_samples)?;
+    let memory = alignd_memory(&bin_dir, file_samples)?;
+    let results = json!({
+        "offline": offline,
+        "whole_process": whole,
+        "alignd_memory": memory,
+    });
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-results");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let path = dir.join("throughput.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&results)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+/// A positive count from the environment, or the default.
+fn env_count(name: &str, default: usize) -> anyhow::Result<usize> {
+    match std::env::var(name) {
+        Ok(v) => v
+            .parse()
+            .with_context(|| format!("{name}={v} is not a count")),
+        Err(_) => Ok(default),
+    }
+}
+
+/// `n` samples of the `sway` scenario (seed 1).
+fn simulate(n: usize) -> anyhow::Result<Vec<ImuSample>> {
+    let mut scenario = Scenario::by_name("sway")?;
+    scenario.duration_s = n as f64 / RATE_HZ + 1.0;
+    let samples: Vec<_> = Simulator::new(&scenario, 1)?.take(n).collect();
+    if samples.len() < n {
+        bail!("the simulator gave {} of {n} samples", samples.len());
+    }
+    Ok(samples)
+}
+
+/// Runs `f` `repeats` times; the median rate in samples/s and the last run's final estimate.
+fn median_rate(
+    repeats: usize,
+    n: usize,
+    mut f: impl FnMut() -> anyhow::Result<Option<Estimate>>,
+) -> anyhow::Result<(f64, Option<Estimate>)> {
+    let mut rates = Vec::with_capacity(repeats);
+    let mut last = None;
+    for _ in 0..repeats {
+        let start = Instant::now();
+        last = std::hint::black_box(f()?);
+        rates.push(n as f64 / start.elapsed().as_secs_f64());
+    }
+    rates.sort_by(f64::total_cmp);
+    Ok((rates[rates.len() / 2], last))
+}
+
+/// Samples between two estimate reads (0.5 s of data).
+fn estimate_every() -> usize {
+    (0.5 * RATE_HZ) as usize
+}
+
+/// One thread: `Stages::push`, an estimate every `every` samples.
+fn one_thread(
+    name: &str,
+    options: &MethodOptions,
+    samples: &[ImuSample],
+    every: usize,
+) -> anyhow::Result<Option<Estimate>> {
+    let mut a = build(name, options)?;
+    for (k, s) in samples.iter().enumerate() {
+        a.push(s)?;
+        if k % every == 0 {
+            std::hint::black_box(a.estimate());
+        }
+    }
+    Ok(a.estimate())
+}
+
+/// Mechanisation and solver on this thread, one worker thread per axis, one round trip per
+/// epoch (what `alignd --parallel-axes` does).
+fn axis_workers(
+    name: &str,
+    options: &MethodOptions,
+    samples: &[ImuSample],
+) -> anyhow::Result<Option<Estimate>> {
+    let Stages {
+        mut mechanisation,
+        axes,
+        mut solver,
+    } = build(name, options)?;
+    let axes = axes.context("a method without axes")?;
+    thread::scope(|scope| {
+        let mut jobs = Vec::with_capacity(3);
+        let mut snapshots = Vec::with_capacity(3);
+        for stage in axes {
+            let (job_tx, job_rx) = mpsc::sync_channel::<Epoch>(16);
+            let (snap_tx, snap_rx) = mpsc::sync_channel::<Option<AxisSnapshot>>(16);
+            scope.spawn(move || axis_worker(stage, &job_rx, &snap_tx));
+            jobs.push(job_tx);
+            snapshots.push(snap_rx);
+        }
+        for (k, s) in samples.iter().enumerate() {
+            if let Some(epoch) = mechanisation.push(s)? {
+                for job in &jobs {
+                    job.send(epoch).context("an axis worker ended")?;
+                }
+                let mut snaps = [None; 3];
+                for (slot, rx) in snaps.iter_mut().zip(&snapshots) {
+                    *slot = rx.recv().context("an axis worker ended")?;
+                }
+                solver.observe(&epoch, lockstep(snaps).as_ref());
+            }
+            if k % estimate_every() == 0 {
+                std::hint::black_box(solver.solve());
+            }
+        }
+        Ok(solver.solve())
+    })
+}
+
+/// Updates one axis per received epoch until the sender is gone.
+fn axis_worker(
+    mut stage: AxisStage,
+    jobs: &mpsc::Receiver<Epoch>,
+    out: &mpsc::SyncSender<Option<AxisSnapshot>>,
+) {
+    for epoch in jobs {
+        if out.send(stage.update(&epoch)).is_err() {
+            return;
+        }
+    }
+}
+
+/// `dir/name`, or a clear error that says how to build it.
+fn release_binary(dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
+    let path = dir.join(name);
+    if !path.is_file() {
+        bail!(
+            "{} is missing: build the release binaries first with \
+             `cargo build --release --workspace` (or set SINS_ALIGN_BIN_DIR)",
+            path.display()
+        );
+    }
+    Ok(path)
+}
+
+/// Runs `command` to completion; fails with its stderr if it fails.
+fn run_ok(command: &mut Command) -> anyhow::Result<()> {
+    let out = command
+        .stdin(Stdio::null())
+        .output()
+        .with_context(|| format!("running {command:?}"))?;
+    if !out.status.success() {
+        bail!(
+            "{command:?} failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(())
+}
+
+/// `sins-align align` on a simulated file of `samples` samples, wall time of the process.
+fn whole_process(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::Value> {
+    let cli = release_binary(bin_dir, "sins-align")?;
+    let dir = std::env::temp_dir().join(format!("sins-align-bench-{}", std::process::id()));
+    let duration = format!("{}", samples as f64 / RATE_HZ);
+    run_ok(
+        Command::new(&cli)
+            .args(["simulate", "--scenario", "sway", "--duration", &duration])
+            .arg("--out")
+            .arg(&dir),
+    )?;
+    let input = dir.join("imu.csv");
+    let start = Instant::now();
+    run_ok(
+        Command::new(&cli)
+            .arg("align")
+            .arg("--input")
+            .arg(&input)
+            .args(["--latitude", "34"]),
+    )?;
+    let seconds = start.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&dir);
+    println!(
+        "sins-align align, {samples} samples: {seconds:.2} s ({:.2} M samples/s)",
+        samples as f64 / seconds / 1e6
+    );
+    Ok(json!({"whole_process_s": seconds, "samples": samples}))
+}
+
+/// `VmRSS` of `pid`, KiB.
+fn rss_kib(pid: u32) -> anyhow::Result<u64> {
+    let path = format!("/proc/{pid}/status");
+    let status = std::fs::read_to_string(&path).with_context(|| format!("reading {path}"))?;
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .with_context(|| format!("no VmRSS in {path}"))
+}
+
+/// A child process that gets SIGTERM and is waited for when dropped.
+struct Stopping(Child);
+
+impl Drop for Stopping {
+    fn drop(&mut self) {
+        let _ = kill_process(Pid::from_child(&self.0), Signal::TERM);
+        let _ = self.0.wait();
+    }
+}
+
+/// alignd's RSS after start, then every 0.5 s while `sensor-replay` plays `samples` samples at
+/// maximum speed, and at the end.
+fn alignd_memory(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::Value> {
+    let alignd = release_binary(bin_dir, "alignd")?;
+    let replay = release_binary(bin_dir, "sensor-replay")?;
+    let prefix = format!("bench-memory-{}", std::process::id());
+    let mut child = Command::new(&alignd)
+        .args(["run", "--service-prefix", &prefix])
+        .env("RUST_LOG", "info")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("spawning {}", alignd.display()))?;
+    let stderr = child.stderr.take().context("no stderr pipe")?;
+    let daemon = Stopping(child);
+    let pid = daemon.0.id();
+    let (ready_tx, ready_rx) = mpsc::channel();
+    thread::spawn(move || {
+        let mut missing = vec!["alignd ready", "publishing"];
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            missing.retain(|m| !line.contains(m));
+            if missing.is_empty() {
+                let _ = ready_tx.send(());
+            }
+        }
+    });
+    ready_rx
+        .recv_timeout(Duration::from_secs(10))
+        .map_err(|_| anyhow::anyhow!("alignd did not get ready within 10 s"))?;
+    thread::sleep(Duration::from_millis(500));
+    let after_start = rss_kib(pid)?;
+    let duration = format!("{}", samples as f64 / RATE_HZ);
+    let start = Instant::now();
+    let mut player = Stopping(
+        Command::new(&replay)
+            .args(["--service-prefix", &prefix, "play", "--scenario", "sway"])
+            .args(["--duration", &duration, "--speed", "max"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .with_context(|| format!("spawning {}", replay.display()))?,
+    );
+    let mut series = Vec::new();
+    let status = loop {
+        if let Some(status) = player.0.try_wait()? {
+            break status;
+        }
+        series.push(rss_kib(pid)?);
+        thread::sleep(Duration::from_millis(500));
+    };
+    let replay_s = start.elapsed().as_secs_f64();
+    if !status.success() {
+        bail!("sensor-replay failed ({status})");
+    }
+    thread::sleep(Duration::from_millis(500));
+    let after_replay = rss_kib(pid)?;
+    let peak = series
+        .iter()
+        .copied()
+        .chain([after_replay])
+        .max()
+        .unwrap_or(after_replay);
+    drop(daemon);
+    println!(
+        "alignd RSS: {after_start} KiB after start, {after_replay} KiB after {samples} samples \
+         ({replay_s:.1} s at max speed; peak while replaying {peak} KiB); growth {} KiB",
+        after_replay as i64 - after_start as i64
+    );
+    Ok(json!({
+        "samples": samples,
+        "replay_s": replay_s,
+        "rss_after_start_kib": after_start,
+        "rss_after_replay_kib": after_replay,
+        "rss_peak_kib": peak,
+        "rss_series_kib": series,
+    }))
+}
