@@ -131,6 +131,9 @@ pub struct PipelineConfig {
     pub queue_capacity: usize,
     /// Run the three per-axis identifications on three worker threads (bit-identical results).
     pub parallel_axes: bool,
+    /// Spin on `P/imu` instead of sleeping until notified (`--busy-poll`): lowest latency, one
+    /// core at 100 %.
+    pub busy_poll: bool,
 }
 
 /// `[status]`.
@@ -195,6 +198,7 @@ impl Default for PipelineConfig {
         PipelineConfig {
             queue_capacity: 1024,
             parallel_axes: false,
+            busy_poll: false,
         }
     }
 }
@@ -479,6 +483,10 @@ const KEY_DOCS: &[(&str, &str)] = &[
         "pipeline.parallel_axes",
         "3 worker threads for the per-axis identification",
     ),
+    (
+        "pipeline.busy_poll",
+        "spin on P/imu instead of sleeping: lowest latency, one core at 100 %",
+    ),
     ("status.interval_s", "s"),
 ];
 
@@ -515,6 +523,7 @@ mod tests {
             "start_s",
             "after_s",
             "queue_capacity",
+            "busy_poll",
         ] {
             assert!(
                 text.contains(&format!("\n{key} = ")),

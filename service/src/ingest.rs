@@ -1,8 +1,9 @@
 //! Stage 1 of the pipeline: receive IMU samples from `P/imu`, validate them, count everything.
 //!
 //! [`Ingest`] is the validation and bookkeeping, free of IPC so that it can be tested alone;
-//! [`serve`] is the stage's thread: iceoryx2 subscriber, restart requests from `P/control`,
-//! periodic counter snapshots, shutdown on SIGINT/SIGTERM.
+//! [`serve`] is the stage's loop: iceoryx2 subscriber (event-driven or busy-polling), restart
+//! requests from `P/control`, periodic counter snapshots, shutdown on SIGINT/SIGTERM. By default
+//! the method stages and the publish step run on the same thread, inside its [`Inlet`].
 //!
 //! Every received sample is either accepted (passed on, exactly once) or rejected for one
 //! [`Reject`] reason, so `received = accepted + rejected_total` at all times. Rejections are
@@ -10,7 +11,6 @@
 
 use std::time::{Duration, Instant};
 
-use crossbeam::channel::Sender;
 use sins_align::{ImuSample, SampleError, SampleKind};
 use sins_align_client::{
     create_node, ControlListener, ImuSubscriber, WaitMode, IMU_LAYOUT_VERSION,
@@ -18,7 +18,7 @@ use sins_align_client::{
 use tracing::{info, warn};
 
 use crate::config::ValidationConfig;
-use crate::pipeline::{send, Accepted, Input, Msg, SampleId};
+use crate::pipeline::{Accepted, Inlet, Msg, SampleId};
 
 /// The wire type received on `P/imu`.
 pub type WireImu = sins_align_client::ImuSample;
@@ -455,22 +455,27 @@ pub struct Settings {
     pub limits: Limits,
     /// Interval between two counter snapshots (one `P/status` each).
     pub status_interval: Duration,
+    /// How to wait for `P/imu`: sleep until notified, or spin (`--busy-poll`: one core at
+    /// 100 %, the loop still checks signals, restart requests and the status timer).
+    pub wait: WaitMode,
 }
 
 /// How often `P/control` is polled for restart requests.
 const CONTROL_PERIOD: Duration = Duration::from_millis(50);
 
 /// The ingest stage: runs until SIGINT/SIGTERM (then drains what iceoryx2 still holds and
-/// returns `Ok`) or until the next stage is gone.
-pub fn serve(settings: &Settings, out: Sender<Input>) -> anyhow::Result<()> {
+/// returns `Ok`) or until the next stage is gone. Everything accepted goes to `out`: the first
+/// queue, or the method stages and the publish step on this thread.
+pub fn serve(settings: &Settings, mut out: impl Inlet) -> anyhow::Result<()> {
     // Default signal handling: SIGINT/SIGTERM end the subscriber's wait with `Interrupted`.
     let node = create_node("alignd")?;
     wait_for_answers(&node, &settings.prefix)?;
-    let mut imu = ImuSubscriber::open_with_node(&node, &settings.prefix, WaitMode::Event)?;
+    let mut imu = ImuSubscriber::open_with_node(&node, &settings.prefix, settings.wait)?;
     let control = ControlListener::open_with_node(&node, &settings.prefix)?;
     info!(
         imu = imu.service_name(),
         control = control.service_name(),
+        busy_poll = settings.wait == WaitMode::BusyPoll,
         "alignd ready"
     );
     let mut ingest = Ingest::new(settings.limits);
@@ -482,13 +487,13 @@ pub fn serve(settings: &Settings, out: Sender<Input>) -> anyhow::Result<()> {
             if control.restart_requested()? {
                 info!("restart requested on {}", control.service_name());
                 ingest.restart_requested();
-                send(&out, Msg::Restart(RestartCause::Requested))?;
+                out.send(Msg::Restart(RestartCause::Requested))?;
             }
             next_control = now + CONTROL_PERIOD;
         }
         if now >= next_status {
             clean_up_dead_nodes(&node);
-            send(&out, Msg::Status(ingest.counters()))?;
+            out.send(Msg::Status(ingest.counters()))?;
             next_status += settings.status_interval;
             if next_status <= now {
                 // Blocked for longer than an interval (backpressure): resume the 1 s rhythm
@@ -498,15 +503,15 @@ pub fn serve(settings: &Settings, out: Sender<Input>) -> anyhow::Result<()> {
         }
         let timeout = next_control.min(next_status).saturating_duration_since(now);
         match imu.recv_timeout(timeout) {
-            Ok(Some(raw)) => forward(&mut ingest, &raw, &out)?,
+            Ok(Some(raw)) => forward(&mut ingest, &raw, &mut out)?,
             Ok(None) => {}
             Err(e) if e.is_interrupted() => {
                 info!("SIGINT/SIGTERM: draining and shutting down");
                 while let Some(raw) = imu.try_recv()? {
-                    forward(&mut ingest, &raw, &out)?;
+                    forward(&mut ingest, &raw, &mut out)?;
                 }
                 ingest.end_bursts("to the end");
-                send(&out, Msg::Status(ingest.counters()))?;
+                out.send(Msg::Status(ingest.counters()))?;
                 return Ok(());
             }
             Err(e) => return Err(e.into()),
@@ -517,10 +522,10 @@ pub fn serve(settings: &Settings, out: Sender<Input>) -> anyhow::Result<()> {
 /// How long the ingest stage waits for the publish stage's `P/attitude` publisher.
 const PUBLISHER_WAIT: Duration = Duration::from_secs(10);
 
-/// Waits until `P/attitude` has a publisher (the publish stage, started at the same time)
-/// before subscribing to `P/imu`: a source such as `sensor-replay` starts sending once `P/imu`
-/// has a subscriber and then paces itself by the answers, so alignd must be able to answer by
-/// then. Gives up (with a warning) after [`PUBLISHER_WAIT`]; the publish stage reports its own
+/// Waits until `P/attitude` has a publisher (the publish stage: already open on this thread by
+/// default, started at the same time on its own with `--parallel-axes`) before subscribing to
+/// `P/imu`: a source such as `sensor-replay` starts sending once `P/imu` has a subscriber and
+/// then paces itself by the answers, so alignd must be able to answer by then. Gives up (with a warning) after [`PUBLISHER_WAIT`]; the publish stage reports its own
 /// error.
 fn wait_for_answers(
     node: &iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
@@ -556,17 +561,17 @@ fn clean_up_dead_nodes(node: &iceoryx2::node::Node<iceoryx2::prelude::ipc::Servi
     }
 }
 
-fn forward(ingest: &mut Ingest, raw: &WireImu, out: &Sender<Input>) -> anyhow::Result<()> {
+fn forward(ingest: &mut Ingest, raw: &WireImu, out: &mut impl Inlet) -> anyhow::Result<()> {
     if let Verdict::Accept { sample, restart } = ingest.check(raw) {
         if let Some(cause) = restart {
-            send(out, Msg::Restart(cause))?;
+            out.send(Msg::Restart(cause))?;
         }
         let id = SampleId {
             seq: raw.seq,
             t_ns: raw.t_ns,
             send_ns: raw.send_ns,
         };
-        send(out, Msg::Sample(Accepted { id, sample }))?;
+        out.send(Msg::Sample(Accepted { id, sample }))?;
     }
     Ok(())
 }

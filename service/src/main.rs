@@ -19,6 +19,7 @@ use std::time::Duration;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use sins_align::io::recording::Site;
+use sins_align_client::WaitMode;
 use tracing::info;
 use tracing_subscriber::EnvFilter;
 
@@ -57,6 +58,9 @@ struct RunArgs {
     /// Run the three per-axis identifications on three worker threads.
     #[arg(long)]
     parallel_axes: bool,
+    /// Spin on P/imu instead of sleeping until notified: lowest latency, one core at 100 %.
+    #[arg(long)]
+    busy_poll: bool,
     /// Record every published attitude sample into this file.
     #[arg(long, value_name = "FILE.bin")]
     record_attitude: Option<PathBuf>,
@@ -106,6 +110,7 @@ fn configure(args: RunArgs) -> anyhow::Result<Config> {
         config.service.prefix = prefix;
     }
     config.pipeline.parallel_axes |= args.parallel_axes;
+    config.pipeline.busy_poll |= args.busy_poll;
     if let Some(path) = args.record_attitude {
         config.record.attitude = Some(path);
     }
@@ -127,6 +132,11 @@ fn serve(config: Config) -> anyhow::Result<()> {
         prefix: prefix.clone(),
         limits: ingest::Limits::new(&config.validation),
         status_interval: Duration::from_secs_f64(config.status.interval_s),
+        wait: if config.pipeline.busy_poll {
+            WaitMode::BusyPoll
+        } else {
+            WaitMode::Event
+        },
     };
     let publish = publish::Settings {
         prefix: prefix.clone(),
@@ -145,6 +155,7 @@ fn serve(config: Config) -> anyhow::Result<()> {
         method = config.method.name,
         latitude_deg = config.site.latitude_deg,
         parallel_axes = config.pipeline.parallel_axes,
+        busy_poll = config.pipeline.busy_poll,
         "alignd starting"
     );
     // Load iceoryx2's global config once, here: the stage threads would otherwise race to do
@@ -154,7 +165,7 @@ fn serve(config: Config) -> anyhow::Result<()> {
     pipeline::run(
         &settings,
         |out| ingest::serve(&ingest, out),
-        |input| publish::serve(&publish, input),
+        || publish::Publish::open(&publish),
     )?;
     info!("alignd stopped cleanly");
     Ok(())

@@ -11,20 +11,22 @@
 //!                                                └▶ axis 2 ┘ one AxisStage each
 //! ```
 //!
-//! `q` is a bounded crossbeam channel of `queue_capacity` messages. A full queue blocks the
-//! stage before it (backpressure), so nothing is dropped inside the daemon; when the ingest
-//! stage itself falls behind, iceoryx2's safe overflow drops the oldest IMU samples, which the
-//! ingest stage counts from the sequence gaps.
+//! `q` is a bounded crossbeam channel of `queue_capacity` messages (`--parallel-axes` only). A
+//! full queue blocks the stage before it (backpressure), so nothing is dropped inside the
+//! daemon; when the ingest stage itself falls behind, iceoryx2's safe overflow drops the oldest
+//! IMU samples, which the ingest stage counts from the sequence gaps.
 //!
 //! The three method stages ([`Mechanise`], [`InlineAxes`] or the axis workers, [`Solve`]) each
-//! implement one [`Stage::step`]. Where they run:
-//! - **by default, run to completion**: ingest is one thread, and the publish thread runs the
-//!   three method stages inline on each message it takes from the ingest queue ([`Outputs`]),
-//!   then publishes. One thread wake-up per sample between `P/imu` and `P/attitude` instead of
-//!   four: on a 2-vCPU machine each wake-up of a sleeping thread costs tens of µs, the
-//!   arithmetic about 4 µs (BENCHMARKS.md);
-//! - **with `--parallel-axes`**: every box is a thread, and the axes stage fans each epoch out
-//!   to three worker threads.
+//! implement one [`Stage::step`]; the ingest stage hands its messages to an [`Inlet`] and the
+//! publish stage is a [`Sink`]. Where they run:
+//! - **by default, run to completion on one thread**: the thread that owns the `P/imu`
+//!   subscriber validates each sample, then its [`Inline`] inlet steps the three method stages
+//!   and the publish step (the `P/attitude` and `P/status` ports live on that thread too). No
+//!   thread hand-off between `P/imu` and `P/attitude`: on a 2-vCPU machine each wake-up of a
+//!   sleeping thread costs tens of µs, the arithmetic a few µs (BENCHMARKS.md), and a
+//!   busy-polling ingest (`--busy-poll`) answers without any futex wake-up;
+//! - **with `--parallel-axes`**: every box is a thread joined by the queues, and the axes stage
+//!   fans each epoch out to three worker threads.
 //!
 //! Three kinds of message flow through every stage, in order ([`Msg`]): one per accepted IMU
 //! sample (so every accepted sample gets exactly one attitude answer), restart markers (each
@@ -37,10 +39,9 @@
 //! samples, with or without parallel axes (see the tests below).
 //!
 //! The stages end in order when the ingest stage ends (SIGINT/SIGTERM): each one drains its
-//! queue, then closes the next (run to completion: the publish thread drains the ingest queue).
+//! queue, then closes the next (run to completion: everything the ingest stage sent is already
+//! published when it returns), and the sink publishes a final status.
 
-use std::collections::VecDeque;
-use std::sync::{Arc, Mutex};
 use std::thread;
 
 use crossbeam::channel::{bounded, Receiver, Sender};
@@ -153,27 +154,64 @@ pub struct Settings {
     pub queue_capacity: usize,
 }
 
-/// Runs the pipeline until `source` returns and everything it sent has left `sink`.
+/// Where the ingest stage puts what it accepts, in order.
 ///
-/// `source` and `sink` run on their own threads (the IPC ports are `!Send`, so they create
-/// them there). Without `parallel_axes` the method stages run to completion on the sink's
-/// thread, inside [`Outputs`]; with it each stage has its own thread. Returns the first stage
-/// failure that is not just a consequence of another stage ending; the others are logged.
-pub fn run<Src, Snk>(settings: &Settings, source: Src, sink: Snk) -> anyhow::Result<()>
+/// With `--parallel-axes` the bounded queue to the mechanisation thread; by default an
+/// [`Inline`] runner that steps the method stages and the publish step to completion on the
+/// caller's thread (the thread that owns the IMU subscriber).
+pub trait Inlet {
+    /// Passes one message on (a queue blocks while full: backpressure); [`Disconnected`] once
+    /// the pipeline behind it has ended.
+    fn send(&mut self, msg: Input) -> Result<(), Disconnected>;
+}
+
+impl Inlet for Sender<Input> {
+    fn send(&mut self, msg: Input) -> Result<(), Disconnected> {
+        send(self, msg)
+    }
+}
+
+impl<I: Inlet + ?Sized> Inlet for &mut I {
+    fn send(&mut self, msg: Input) -> Result<(), Disconnected> {
+        (**self).send(msg)
+    }
+}
+
+/// The last stage (publish), as the pipeline drives it.
+pub trait Sink {
+    /// Handles one output; an error ends the pipeline.
+    fn put(&mut self, msg: Output) -> anyhow::Result<()>;
+    /// After the last output (not after a failed [`put`](Sink::put)).
+    fn finish(self) -> anyhow::Result<()>;
+}
+
+/// Runs the pipeline until `source` returns and everything it sent has left the sink.
+///
+/// `open_sink` is called on the thread that then feeds the sink, since the IPC ports are
+/// `!Send`. Without `parallel_axes` one thread (`alignd-ingest`) opens the sink, then runs
+/// `source` with an [`Inline`] inlet: validation, the method stages and publishing run to
+/// completion there, sample by sample. With it `source` and the sink each have their own
+/// thread, as does every method stage, joined by bounded queues. Returns the first stage failure
+/// that is not just a consequence of another stage ending; the others are logged.
+pub fn run<Src, Open, K>(settings: &Settings, source: Src, open_sink: Open) -> anyhow::Result<()>
 where
-    Src: FnOnce(Sender<Input>) -> anyhow::Result<()> + Send,
-    Snk: FnOnce(Outputs) -> anyhow::Result<()> + Send,
+    Src: FnOnce(&mut dyn Inlet) -> anyhow::Result<()> + Send,
+    Open: FnOnce() -> anyhow::Result<K> + Send,
+    K: Sink,
 {
     let capacity = settings.queue_capacity.max(1);
     let method = &settings.method;
-    let (input_tx, input_rx) = bounded::<Input>(capacity);
     let results = if settings.parallel_axes {
+        let (input_tx, input_rx) = bounded::<Input>(capacity);
         let (mech_tx, mech_rx) = bounded::<Msg<Mechanised>>(capacity);
         let (axes_tx, axes_rx) = bounded::<Msg<Identified>>(capacity);
         let (solved_tx, solved_rx) = bounded::<Output>(capacity);
         thread::scope(|scope| {
             join_stages(vec![
-                spawn_stage(scope, "ingest", move || source(input_tx)),
+                spawn_stage(scope, "ingest", move || {
+                    let mut input_tx = input_tx;
+                    source(&mut input_tx)
+                }),
                 spawn_stage(scope, "mechanisation", move || {
                     pump(Mechanise::new(method)?, input_rx, mech_tx)
                 }),
@@ -183,23 +221,30 @@ where
                 spawn_stage(scope, "solve", move || {
                     pump(Solve::new(method)?, axes_rx, solved_tx)
                 }),
-                spawn_stage(scope, "publish", move || sink(Outputs::queued(solved_rx))),
+                spawn_stage(scope, "publish", move || {
+                    let mut sink = open_sink()?;
+                    for msg in solved_rx {
+                        sink.put(msg)?;
+                    }
+                    sink.finish()
+                }),
             ])
         })
     } else {
-        let failure = Arc::new(Mutex::new(None));
-        let outputs = Outputs::inline(method, input_rx, Arc::clone(&failure))?;
-        let mut results = thread::scope(|scope| {
-            join_stages(vec![
-                spawn_stage(scope, "ingest", move || source(input_tx)),
-                spawn_stage(scope, "publish", move || sink(outputs)),
-            ])
-        });
-        let failed = failure.lock().ok().and_then(|mut f| f.take());
-        if let Some(e) = failed {
-            results.insert(0, ("alignment", Err(e)));
-        }
-        results
+        thread::scope(|scope| {
+            let spawned = thread::Builder::new()
+                .name("alignd-ingest".to_owned())
+                .spawn_scoped(scope, move || run_inline(method, source, open_sink));
+            match spawned {
+                Ok(handle) => handle.join().unwrap_or_else(|_| {
+                    vec![("ingest", Err(anyhow::anyhow!("the ingest thread panicked")))]
+                }),
+                Err(e) => vec![(
+                    "spawn",
+                    Err(anyhow::anyhow!("cannot start a pipeline thread: {e}")),
+                )],
+            }
+        })
     };
     let mut first = None;
     for (stage, result) in results {
@@ -211,6 +256,105 @@ where
         }
     }
     first.map_or(Ok(()), Err)
+}
+
+/// The default pipeline on the calling thread: opens the sink, then feeds `source`'s messages
+/// through [`Inline`]. Each part's result by stage name, the failure that ended it first.
+fn run_inline<Src, Open, K>(
+    method: &Method,
+    source: Src,
+    open_sink: Open,
+) -> Vec<(&'static str, anyhow::Result<()>)>
+where
+    Src: FnOnce(&mut dyn Inlet) -> anyhow::Result<()>,
+    Open: FnOnce() -> anyhow::Result<K>,
+    K: Sink,
+{
+    let sink = match open_sink() {
+        Ok(sink) => sink,
+        Err(e) => return vec![("publish", Err(e))],
+    };
+    let mut inline = match Inline::new(method, sink) {
+        Ok(inline) => inline,
+        Err(e) => return vec![("alignment", Err(e))],
+    };
+    let source_result = source(&mut inline);
+    let Inline { sink, failure, .. } = inline;
+    let mut results = Vec::with_capacity(3);
+    let finish = match failure {
+        Some((stage, e)) => {
+            results.push((stage, Err(e)));
+            // A failed sink is not finished; after a failed method stage the sink still
+            // publishes the final status and closes its recording.
+            stage != "publish"
+        }
+        None => true,
+    };
+    results.push(("ingest", source_result));
+    if finish {
+        results.push(("publish", sink.finish()));
+    }
+    results
+}
+
+/// The default pipeline's inlet: the three method stages and the sink, run to completion on the
+/// caller's thread for each message: no thread hand-off between `P/imu` and `P/attitude`.
+pub struct Inline<K> {
+    stages: Box<InlineStages>,
+    sink: K,
+    /// The stage (`alignment` or `publish`) that failed and its error; every later
+    /// [`send`](Inlet::send) is [`Disconnected`].
+    failure: Option<(&'static str, anyhow::Error)>,
+}
+
+/// Mechanisation, inline axes and solve, composed.
+struct InlineStages {
+    mechanise: Mechanise,
+    axes: InlineAxes,
+    solve: Solve,
+}
+
+impl<K: Sink> Inline<K> {
+    fn new(method: &Method, sink: K) -> anyhow::Result<Inline<K>> {
+        let stages = InlineStages {
+            mechanise: Mechanise::new(method)?,
+            axes: InlineAxes::new(method)?,
+            solve: Solve::new(method)?,
+        };
+        Ok(Inline {
+            stages: Box::new(stages),
+            sink,
+            failure: None,
+        })
+    }
+}
+
+impl<K: Sink> Inlet for Inline<K> {
+    fn send(&mut self, msg: Input) -> Result<(), Disconnected> {
+        if self.failure.is_some() {
+            return Err(Disconnected);
+        }
+        let InlineStages {
+            mechanise,
+            axes,
+            solve,
+        } = &mut *self.stages;
+        let sink = &mut self.sink;
+        let mut sink_failed = false;
+        let stepped = mechanise.step(msg, &mut |m| {
+            axes.step(m, &mut |i| {
+                solve.step(i, &mut |o| sink.put(o).inspect_err(|_| sink_failed = true))
+            })
+        });
+        match stepped {
+            Ok(()) => Ok(()),
+            Err(e) => {
+                let stage = if sink_failed { "publish" } else { "alignment" };
+                self.failure = Some((stage, e));
+                Err(Disconnected)
+            }
+        }
+    }
 }
 
 type StageHandle<'scope> = thread::ScopedJoinHandle<'scope, anyhow::Result<()>>;
@@ -271,108 +415,6 @@ fn pump<S: Stage>(
         stage.step(msg, &mut |m| Ok(send(&out, m)?))?;
     }
     Ok(())
-}
-
-/// What the sink (the publish stage) reads: the solved samples, restart markers and counter
-/// snapshots, in input order.
-///
-/// Either the solve stage's queue (`--parallel-axes`), or the ingest queue with the three
-/// method stages run to completion on the caller's thread as each message arrives: one
-/// thread wake-up per sample between ingest and publish instead of four.
-pub struct Outputs {
-    source: Source,
-    /// Produced but not yet read (a stage may emit more than one message per input).
-    pending: VecDeque<Output>,
-}
-
-enum Source {
-    /// The solve stage's queue.
-    Queued(Receiver<Output>),
-    /// The ingest queue and the method stages.
-    Inline {
-        input: Receiver<Input>,
-        stages: Box<InlineStages>,
-        /// Where a stage failure goes; the iteration then ends.
-        failure: Arc<Mutex<Option<anyhow::Error>>>,
-    },
-}
-
-/// Mechanisation, inline axes and solve, composed.
-struct InlineStages {
-    mechanise: Mechanise,
-    axes: InlineAxes,
-    solve: Solve,
-}
-
-impl Outputs {
-    fn queued(rx: Receiver<Output>) -> Outputs {
-        Outputs {
-            source: Source::Queued(rx),
-            pending: VecDeque::new(),
-        }
-    }
-
-    fn inline(
-        method: &Method,
-        input: Receiver<Input>,
-        failure: Arc<Mutex<Option<anyhow::Error>>>,
-    ) -> anyhow::Result<Outputs> {
-        let stages = InlineStages {
-            mechanise: Mechanise::new(method)?,
-            axes: InlineAxes::new(method)?,
-            solve: Solve::new(method)?,
-        };
-        Ok(Outputs {
-            source: Source::Inline {
-                input,
-                stages: Box::new(stages),
-                failure,
-            },
-            pending: VecDeque::new(),
-        })
-    }
-}
-
-impl Iterator for Outputs {
-    type Item = Output;
-
-    fn next(&mut self) -> Option<Output> {
-        loop {
-            if let Some(msg) = self.pending.pop_front() {
-                return Some(msg);
-            }
-            match &mut self.source {
-                Source::Queued(rx) => return rx.recv().ok(),
-                Source::Inline {
-                    input,
-                    stages,
-                    failure,
-                } => {
-                    let msg = input.recv().ok()?;
-                    let InlineStages {
-                        mechanise,
-                        axes,
-                        solve,
-                    } = &mut **stages;
-                    let pending = &mut self.pending;
-                    let stepped = mechanise.step(msg, &mut |m| {
-                        axes.step(m, &mut |i| {
-                            solve.step(i, &mut |o| {
-                                pending.push_back(o);
-                                Ok(())
-                            })
-                        })
-                    });
-                    if let Err(e) = stepped {
-                        if let Ok(mut slot) = failure.lock() {
-                            slot.get_or_insert(e);
-                        }
-                        return None;
-                    }
-                }
-            }
-        }
-    }
 }
 
 /// Mechanisation stage: IMU samples → b0 epochs.
@@ -688,26 +730,34 @@ mod tests {
             |tx| {
                 for (k, (id, sample)) in input.iter().enumerate() {
                     if restart_at == Some(k) {
-                        send(&tx, Msg::Restart(RestartCause::Requested))?;
+                        tx.send(Msg::Restart(RestartCause::Requested))?;
                     }
-                    send(
-                        &tx,
-                        Msg::Sample(Accepted {
-                            id: *id,
-                            sample: *sample,
-                        }),
-                    )?;
+                    tx.send(Msg::Sample(Accepted {
+                        id: *id,
+                        sample: *sample,
+                    }))?;
                 }
-                send(&tx, Msg::Status(Counters::default()))?;
+                tx.send(Msg::Status(Counters::default()))?;
                 Ok(())
             },
-            |rx| {
-                outputs.extend(rx);
-                Ok(())
-            },
+            || Ok(Collect(&mut outputs)),
         )
         .unwrap();
         outputs
+    }
+
+    /// A sink that keeps every output.
+    struct Collect<'a>(&'a mut Vec<Output>);
+
+    impl Sink for Collect<'_> {
+        fn put(&mut self, msg: Output) -> anyhow::Result<()> {
+            self.0.push(msg);
+            Ok(())
+        }
+
+        fn finish(self) -> anyhow::Result<()> {
+            Ok(())
+        }
     }
 
     /// What the offline tool computes: `Stages::push` then `estimate` per sample.
@@ -804,6 +854,23 @@ mod tests {
         }
     }
 
+    /// A sink that fails on its second output.
+    struct FailSecond(usize);
+
+    impl Sink for FailSecond {
+        fn put(&mut self, _: Output) -> anyhow::Result<()> {
+            self.0 += 1;
+            if self.0 == 2 {
+                anyhow::bail!("disk full");
+            }
+            Ok(())
+        }
+
+        fn finish(self) -> anyhow::Result<()> {
+            panic!("a failed sink is not finished")
+        }
+    }
+
     #[test]
     fn a_failing_sink_stops_the_pipeline_with_its_error() {
         let input = samples(2.0);
@@ -817,20 +884,14 @@ mod tests {
                 &settings,
                 |tx| {
                     for (id, sample) in &input {
-                        send(
-                            &tx,
-                            Msg::Sample(Accepted {
-                                id: *id,
-                                sample: *sample,
-                            }),
-                        )?;
+                        tx.send(Msg::Sample(Accepted {
+                            id: *id,
+                            sample: *sample,
+                        }))?;
                     }
                     Ok(())
                 },
-                |mut rx| {
-                    let _ = rx.next();
-                    anyhow::bail!("disk full")
-                },
+                || Ok(FailSecond(0)),
             )
             .unwrap_err();
             assert_eq!(

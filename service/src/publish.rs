@@ -2,7 +2,8 @@
 //!
 //! [`Answerer`] turns a solved sample into the `AttitudeSample` wire type (alignment state,
 //! angles in deg, NaN before the first estimate) and [`Stats`] keeps the output counters and
-//! the end-to-end latency histogram; both are free of IPC. [`serve`] is the stage's thread.
+//! the end-to-end latency histogram; both are free of IPC. [`Publish`] is the stage, with its
+//! ports.
 //!
 //! The attitude fields are computed exactly like the offline attitude CSV
 //! (`sins_align::io::AttitudeWriter`), so streamed and offline rows agree bit for bit on the
@@ -26,7 +27,7 @@ use sins_align_client::{
 use tracing::{error, info, warn};
 
 use crate::ingest::{Counters, Reject, RestartCause};
-use crate::pipeline::{Msg, Outputs, Solved};
+use crate::pipeline::{Msg, Output, Sink, Solved};
 
 /// Builds the attitude answers and tracks the alignment state.
 #[derive(Debug, Clone)]
@@ -280,108 +281,142 @@ impl Recorder {
     }
 }
 
-/// The publish stage: runs until the pipeline's outputs end (the stages before it have closed),
-/// then publishes a final status and closes the recording.
-pub fn serve(settings: &Settings, input: Outputs) -> anyhow::Result<()> {
-    let node = create_node("alignd")?;
-    let mut attitude = AttitudePublisher::open_with_node(&node, &settings.prefix)?;
-    let status = StatusPublisher::open_with_node(&node, &settings.prefix)?;
-    let mut recorder = match &settings.record {
-        Some(path) => Some(Recorder::create(path, settings)?),
-        None => None,
-    };
-    info!(
-        attitude = attitude.service_name(),
-        status = status.service_name(),
-        recording = ?settings.record,
-        "publishing"
-    );
-    let mut answerer = Answerer::new(&settings.method, settings.policy)?;
-    let mut stats = Stats::new()?;
-    let mut counters = Counters::default();
-    let mut send_failing = false;
-    for msg in input {
-        match msg {
-            Msg::Sample(solved) => {
-                let answer = answerer.answer(&solved);
-                let seq = stats.published;
-                let sent = match attitude.publish(answer) {
-                    Ok(_) => true,
-                    // Sent and numbered; event-mode subscribers wake at their next sample.
-                    Err(e @ ClientError::Notify { .. }) => {
-                        warn!("{}", with_causes(&e));
-                        true
-                    }
-                    Err(e) => {
-                        if !send_failing {
-                            error!(
-                                "attitude sample for IMU seq {} dropped: {}",
-                                solved.id.seq,
-                                with_causes(&e)
-                            );
-                        }
-                        false
-                    }
-                };
-                send_failing = !sent;
-                if !sent {
-                    stats.dropped += 1;
-                    continue;
-                }
-                stats.published += 1;
-                stats.record_latency(answer.imu_send_ns, monotonic_ns());
-                if let Some(r) = &mut recorder {
-                    if let Err(e) = r
-                        .writer
-                        .write(&attitude_record(seq, &answer, answerer.state()))
-                    {
-                        error!(
-                            "attitude recording {} stopped: {}",
-                            r.path.display(),
-                            with_causes(&e)
-                        );
-                        recorder = None;
-                    }
-                }
+/// The publish stage: answers each solved sample on `P/attitude`, publishes a `P/status` per
+/// counter snapshot, records; [`finish`](Sink::finish) publishes a final status and closes the
+/// recording. Opened on the thread that feeds it (the ports are `!Send`): the ingest thread by
+/// default, its own thread with `--parallel-axes`.
+pub struct Publish {
+    attitude: AttitudePublisher,
+    status: StatusPublisher,
+    recorder: Option<Recorder>,
+    answerer: Answerer,
+    stats: Stats,
+    counters: Counters,
+    send_failing: bool,
+    /// The ports' node; dropped after them.
+    _node: iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
+}
+
+impl Publish {
+    /// Opens the `P/attitude` and `P/status` publishers and the recording, if any.
+    pub fn open(settings: &Settings) -> anyhow::Result<Publish> {
+        let node = create_node("alignd")?;
+        let attitude = AttitudePublisher::open_with_node(&node, &settings.prefix)?;
+        let status = StatusPublisher::open_with_node(&node, &settings.prefix)?;
+        let recorder = match &settings.record {
+            Some(path) => Some(Recorder::create(path, settings)?),
+            None => None,
+        };
+        info!(
+            attitude = attitude.service_name(),
+            status = status.service_name(),
+            recording = ?settings.record,
+            "publishing"
+        );
+        Ok(Publish {
+            attitude,
+            status,
+            recorder,
+            answerer: Answerer::new(&settings.method, settings.policy)?,
+            stats: Stats::new()?,
+            counters: Counters::default(),
+            send_failing: false,
+            _node: node,
+        })
+    }
+
+    fn answer(&mut self, solved: &Solved) {
+        let answer = self.answerer.answer(solved);
+        let seq = self.stats.published;
+        let sent = match self.attitude.publish(answer) {
+            Ok(_) => true,
+            // Sent and numbered; event-mode subscribers wake at their next sample.
+            Err(e @ ClientError::Notify { .. }) => {
+                warn!("{}", with_causes(&e));
+                true
             }
+            Err(e) => {
+                if !self.send_failing {
+                    error!(
+                        "attitude sample for IMU seq {} dropped: {}",
+                        solved.id.seq,
+                        with_causes(&e)
+                    );
+                }
+                false
+            }
+        };
+        self.send_failing = !sent;
+        if !sent {
+            self.stats.dropped += 1;
+            return;
+        }
+        self.stats.published += 1;
+        self.stats
+            .record_latency(answer.imu_send_ns, monotonic_ns());
+        if let Some(r) = &mut self.recorder {
+            if let Err(e) = r
+                .writer
+                .write(&attitude_record(seq, &answer, self.answerer.state()))
+            {
+                error!(
+                    "attitude recording {} stopped: {}",
+                    r.path.display(),
+                    with_causes(&e)
+                );
+                self.recorder = None;
+            }
+        }
+    }
+}
+
+impl Sink for Publish {
+    fn put(&mut self, msg: Output) -> anyhow::Result<()> {
+        match msg {
+            Msg::Sample(solved) => self.answer(&solved),
             Msg::Restart(cause) => {
-                answerer.restart(cause);
+                self.answerer.restart(cause);
                 info!(
                     ?cause,
-                    restarts = answerer.restarts(),
+                    restarts = self.answerer.restarts(),
                     "alignment restarted"
                 );
             }
             Msg::Status(c) => {
-                counters = c;
-                if let Err(e) = status.publish(stats.status(&counters, &answerer)) {
+                self.counters = c;
+                let status = self.stats.status(&self.counters, &self.answerer);
+                if let Err(e) = self.status.publish(status) {
                     warn!("status not published: {}", with_causes(&e));
                 }
             }
         }
+        Ok(())
     }
-    let last = stats.status(&counters, &answerer);
-    status
-        .publish(last)
-        .context("publishing the final status")?;
-    info!(
-        received = last.received,
-        accepted = last.accepted,
-        rejected = last.rejected_total,
-        published = last.published,
-        dropped = last.dropped,
-        latency_p50_us = last.latency_p50_ns as f64 / 1e3,
-        latency_p99_us = last.latency_p99_ns as f64 / 1e3,
-        "stopped"
-    );
-    if let Some(r) = recorder {
-        let records = r.writer.records();
-        r.writer
-            .finish()
-            .with_context(|| format!("closing attitude recording {}", r.path.display()))?;
-        info!("wrote {records} attitude records to {}", r.path.display());
+
+    fn finish(self) -> anyhow::Result<()> {
+        let last = self.stats.status(&self.counters, &self.answerer);
+        self.status
+            .publish(last)
+            .context("publishing the final status")?;
+        info!(
+            received = last.received,
+            accepted = last.accepted,
+            rejected = last.rejected_total,
+            published = last.published,
+            dropped = last.dropped,
+            latency_p50_us = last.latency_p50_ns as f64 / 1e3,
+            latency_p99_us = last.latency_p99_ns as f64 / 1e3,
+            "stopped"
+        );
+        if let Some(r) = self.recorder {
+            let records = r.writer.records();
+            r.writer
+                .finish()
+                .with_context(|| format!("closing attitude recording {}", r.path.display()))?;
+            info!("wrote {records} attitude records to {}", r.path.display());
+        }
+        Ok(())
     }
-    Ok(())
 }
 
 #[cfg(test)]

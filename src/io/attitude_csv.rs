@@ -70,7 +70,7 @@ impl<W: Write> AttitudeWriter<W> {
 /// Reads an attitude CSV (for comparisons and tests), columns matched by name.
 pub fn read_attitude_csv<R: BufRead>(r: R) -> Result<Vec<AttitudeRow>, IoError> {
     let mut lines = r.lines().enumerate();
-    let cols: Vec<String> = loop {
+    let (header_line, cols): (usize, Vec<String>) = loop {
         match lines.next() {
             None => {
                 return Err(FormatError {
@@ -80,10 +80,10 @@ pub fn read_attitude_csv<R: BufRead>(r: R) -> Result<Vec<AttitudeRow>, IoError> 
                 }
                 .into())
             }
-            Some((_, l)) => {
+            Some((n, l)) => {
                 let l = l?;
                 if !l.trim().is_empty() && !l.starts_with('#') {
-                    break l.split(',').map(|c| c.trim().to_string()).collect();
+                    break (n + 1, l.split(',').map(|c| c.trim().to_string()).collect());
                 }
             }
         }
@@ -106,7 +106,7 @@ pub fn read_attitude_csv<R: BufRead>(r: R) -> Result<Vec<AttitudeRow>, IoError> 
             .iter()
             .position(|c| c == name)
             .ok_or_else(|| FormatError {
-                line: 1,
+                line: header_line,
                 column: Some(name.to_string()),
                 message: "missing column".into(),
             })?;
@@ -134,4 +134,15 @@ pub fn read_attitude_csv<R: BufRead>(r: R) -> Result<Vec<AttitudeRow>, IoError> 
         });
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_column_is_named_on_the_header_line() {
+        let err = read_attitude_csv("# comment\n# another\nt,pitch_deg\n".as_bytes()).unwrap_err();
+        assert_eq!(err.to_string(), "line 3, column 'roll_deg': missing column");
+    }
 }
