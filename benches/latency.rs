@@ -25,14 +25,17 @@
 //! default 200), `SINS_ALIGN_BIN_DIR` (where the release binaries are, default
 //! `target/release`). Writes `target/bench-results/latency.json`.
 
+mod common;
+
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::thread;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
+use common::{bin_dir, env_count, release_binary, write_results};
 use hdrhistogram::Histogram;
 use rustix::process::{kill_process, Pid, Signal};
 use rustix::thread::{sched_setaffinity, CpuSet};
@@ -113,23 +116,8 @@ fn main() -> anyhow::Result<()> {
             results.push(report(&mode, n, alignd.as_ref(), floor.as_ref()));
         }
     }
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-results");
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let path = dir.join("latency.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&results)? + "\n")
-        .with_context(|| format!("writing {}", path.display()))?;
-    println!("wrote {}", path.display());
+    write_results("latency.json", &results)?;
     Ok(())
-}
-
-/// A positive count from the environment, or the default.
-fn env_count(name: &str, default: usize) -> anyhow::Result<usize> {
-    match std::env::var(name) {
-        Ok(v) => v
-            .parse()
-            .with_context(|| format!("{name}={v} is not a count")),
-        Err(_) => Ok(default),
-    }
 }
 
 /// The release binaries this bench spawns.
@@ -142,10 +130,7 @@ struct Bins {
 
 impl Bins {
     fn find() -> anyhow::Result<Bins> {
-        let dir = std::env::var_os("SINS_ALIGN_BIN_DIR").map_or_else(
-            || Path::new(env!("CARGO_MANIFEST_DIR")).join("target/release"),
-            PathBuf::from,
-        );
+        let dir = bin_dir();
         let alignd = release_binary(&dir, "alignd")?;
         let echo = release_binary(&dir, "align-echo")?;
         let help = Command::new(&alignd)
@@ -159,19 +144,6 @@ impl Bins {
             alignd_busy_poll,
         })
     }
-}
-
-/// `dir/name`, or a clear error that says how to build it.
-fn release_binary(dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
-    let path = dir.join(name);
-    if !path.is_file() {
-        bail!(
-            "{} is missing: build the release binaries first with \
-             `cargo build --release --workspace` (or set SINS_ALIGN_BIN_DIR)",
-            path.display()
-        );
-    }
-    Ok(path)
 }
 
 /// The simulated `sway` stream (increments at 200 Hz, seed 1) as wire samples.

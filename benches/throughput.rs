@@ -21,14 +21,17 @@
 //! `SINS_ALIGN_BIN_DIR` (default `target/release`). Writes
 //! `target/bench-results/throughput.json`.
 
+mod common;
+
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::thread;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
+use common::{bin_dir, env_count, release_binary, write_results};
 use rustix::process::{kill_process, Pid, Signal};
 use serde_json::json;
 use sins_align::identification::AxisSnapshot;
@@ -48,10 +51,7 @@ fn main() -> anyhow::Result<()> {
     let n = env_count("THROUGHPUT_SAMPLES", 120_000)?;
     let repeats = env_count("THROUGHPUT_REPEATS", 5)?.max(1);
     let file_samples = env_count("THROUGHPUT_FILE_SAMPLES", 720_000)?;
-    let bin_dir = std::env::var_os("SINS_ALIGN_BIN_DIR").map_or_else(
-        || Path::new(env!("CARGO_MANIFEST_DIR")).join("target/release"),
-        PathBuf::from,
-    );
+    let bin_dir = bin_dir();
     let cpus = thread::available_parallelism().map_or(0, usize::from);
     println!("throughput: {cpus} CPUs, {n} samples × {repeats} runs per method");
 
@@ -93,23 +93,8 @@ fn main() -> anyhow::Result<()> {
         "whole_process": whole,
         "alignd_memory": memory,
     });
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-results");
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let path = dir.join("throughput.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&results)? + "\n")
-        .with_context(|| format!("writing {}", path.display()))?;
-    println!("wrote {}", path.display());
+    write_results("throughput.json", &results)?;
     Ok(())
-}
-
-/// A positive count from the environment, or the default.
-fn env_count(name: &str, default: usize) -> anyhow::Result<usize> {
-    match std::env::var(name) {
-        Ok(v) => v
-            .parse()
-            .with_context(|| format!("{name}={v} is not a count")),
-        Err(_) => Ok(default),
-    }
 }
 
 /// `n` samples of the `sway` scenario (seed 1).
@@ -215,19 +200,6 @@ fn axis_worker(
             return;
         }
     }
-}
-
-/// `dir/name`, or a clear error that says how to build it.
-fn release_binary(dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
-    let path = dir.join(name);
-    if !path.is_file() {
-        bail!(
-            "{} is missing: build the release binaries first with \
-             `cargo build --release --workspace` (or set SINS_ALIGN_BIN_DIR)",
-            path.display()
-        );
-    }
-    Ok(path)
 }
 
 /// Runs `command` to completion; fails with its stderr if it fails.

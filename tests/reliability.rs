@@ -12,7 +12,7 @@ use std::fs::File;
 use std::thread;
 use std::time::{Duration, Instant};
 
-use common::{binary, latest_status, read_log, run, serial, unique_prefix, Proc, TempDir};
+use common::{binary, latest_status, read_log, serial, status, unique_prefix, Proc, TempDir};
 use sins_align::io::recording::read_attitude_recording;
 use sins_align::lifecycle::AlignState;
 
@@ -47,21 +47,7 @@ fn final_status(prefix: &str) -> HashMap<String, String> {
 
 /// The status without waiting for a new interval.
 fn status_now(prefix: &str) -> HashMap<String, String> {
-    fields(
-        run(
-            &binary("align-client"),
-            &[
-                "--service-prefix",
-                prefix,
-                "status",
-                "--count",
-                "1",
-                "--timeout-s",
-                "10",
-            ],
-        )
-        .trim(),
-    )
+    fields(status(prefix).trim())
 }
 
 /// Exact accounting: every received sample accepted or rejected, every accepted one answered.

@@ -20,10 +20,8 @@ pub fn serial() -> MutexGuard<'static, ()> {
     TURN.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
-/// The status `alignd` publishes after a run: waits past one status interval (1 s), then reads the
-/// latest (history 1) with `align-client status --count 1`.
-pub fn latest_status(prefix: &str) -> String {
-    thread::sleep(Duration::from_millis(1200));
+/// The latest status `alignd` published (history 1), read with `align-client status --count 1`.
+pub fn status(prefix: &str) -> String {
     run(
         &binary("align-client"),
         &[
@@ -36,6 +34,12 @@ pub fn latest_status(prefix: &str) -> String {
             "10",
         ],
     )
+}
+
+/// The status `alignd` publishes after a run: waits past one status interval (1 s), then reads it.
+pub fn latest_status(prefix: &str) -> String {
+    thread::sleep(Duration::from_millis(1200));
+    status(prefix)
 }
 
 /// A workspace binary next to this test executable.
