@@ -74,7 +74,7 @@ pub fn reconstruct(
 ) -> Option<(Matrix3<f64>, Vector3<f64>)> {
     let pairs = model.pairs(earth, t2, first);
     let obs = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].dot_x(w));
-    let (o1, o2) = (obs(&pairs.w1), obs(&pairs.w2));
+    let o1 = obs(&pairs.w1);
     if let Some(Fused { c_i0_to_b0, cov }) = fused {
         let east = Vector3::y();
         let c = triad(&pairs.r1, &east, &o1, &(c_i0_to_b0 * east))?;
@@ -88,6 +88,8 @@ pub fn reconstruct(
         );
         return Some((c, sigma));
     }
+    // Only the unfused path uses the second reconstructed vector.
+    let o2 = obs(&pairs.w2);
     let c_b0_to_i0 = triad(&pairs.r1, &pairs.r2, &o1, &o2)?;
 
     // Formal uncertainty: independent axes, var(o_k)_i = w_kᵀ P_i w_k · s_i².
