@@ -14,6 +14,7 @@
 //! - [`methods`]: `trad`, `rls`, `akf`, `oba`, `pkf` behind [`methods::Aligner`];
 //! - [`sim`]: swaying-base trajectories, exact IMU increments, sensor errors, the public scenarios;
 //! - [`limit`]: the theoretical accuracy limit;
+//! - [`ranges`]: the allowed range of every numeric input;
 //! - [`io`]: the IMU, attitude and truth CSV formats and binary recordings.
 
 pub mod attitude;
@@ -25,6 +26,7 @@ pub mod io;
 pub mod lifecycle;
 pub mod limit;
 pub mod mechanisation;
+pub mod ranges;
 pub mod methods;
 pub mod sim;
 pub mod triad;
