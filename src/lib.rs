@@ -14,6 +14,8 @@
 //! - [`methods`]: `trad`, `rls`, `akf`, `oba`, `pkf` behind [`methods::Aligner`];
 //! - [`sim`]: swaying-base trajectories, exact IMU increments, sensor errors, the public scenarios;
 //! - [`limit`]: the theoretical accuracy limit;
+//! - [`plausibility`]: whole-record checks (gravity magnitude and direction, attitude excursion) that
+//!   name data in g or deg/s;
 //! - [`ranges`]: the allowed range of every numeric input;
 //! - [`io`]: the IMU, attitude and truth CSV formats and binary recordings.
 
@@ -26,6 +28,7 @@ pub mod io;
 pub mod lifecycle;
 pub mod limit;
 pub mod mechanisation;
+pub mod plausibility;
 pub mod ranges;
 pub mod methods;
 pub mod sim;
