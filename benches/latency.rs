@@ -235,7 +235,7 @@ impl Target {
             Command::new(binary)
         };
         if kind == Kind::Alignd {
-            command.arg("run");
+            command.args(["run", "--latitude", "34"]);
         }
         command.args(["--service-prefix", &prefix]);
         if wait == Wait::BusyPoll {

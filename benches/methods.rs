@@ -2,9 +2,9 @@
 //! elements/s), with one estimate read every 0.5 s of data as the attitude CSV needs.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use sins_align::methods::{build, Aligner};
+use sins_align::methods::Aligner;
 use sins_align::sim::{Scenario, Simulator};
-use sins_align::{MethodOptions, METHODS};
+use sins_align::{AlignmentConfig, MethodConfig, METHODS};
 
 fn methods(c: &mut Criterion) {
     let mut sc = Scenario::by_name("sway-linear").unwrap();
@@ -16,7 +16,9 @@ fn methods(c: &mut Criterion) {
     for name in METHODS {
         group.bench_with_input(BenchmarkId::from_parameter(name), name, |b, name| {
             b.iter(|| {
-                let mut a = build(name, &MethodOptions::default()).unwrap();
+                let mut config = AlignmentConfig::at(sc.latitude_deg, sc.height_m);
+                config.method = MethodConfig::by_name(name).unwrap();
+                let mut a = config.build().unwrap();
                 for (k, s) in samples.iter().enumerate() {
                     a.push(s).unwrap();
                     if k % every == 0 {

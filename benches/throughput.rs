@@ -1,10 +1,11 @@
 //! Batch throughput and daemon memory (issue 4, items 2 and 3).
 //!
 //! 1. Offline samples per second per method on one thread (`Aligner::push`, one estimate every
-//!    0.5 s of data as the attitude CSV needs), and for the identification methods with the
-//!    three per-axis identifications on three worker threads fed epoch by epoch, exactly as
-//!    `alignd --parallel-axes` feeds them (checked bit-identical to the one-thread run); and on
-//!    one thread with an estimate for every sample, as `alignd` answers.
+//!    0.5 s of data as the attitude CSV needs), and for the identification methods through the
+//!    daemon's own pipeline (`alignd::pipeline`, without IPC) with `parallel_axes`: a thread per
+//!    stage and the three per-axis identifications on three workers (checked bit-identical to
+//!    the one-thread run); and on one thread with an estimate for every sample, as `alignd`
+//!    answers.
 //! 2. The whole `sins-align align` process on a 1-hour 200 Hz file (720 000 samples, CSV
 //!    written by `sins-align simulate`), wall time.
 //! 3. `alignd`'s resident memory (`VmRSS` in `/proc/<pid>/status`) after start and while
@@ -28,17 +29,17 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::thread;
+
+use alignd::pipeline::{self, Accepted, Inlet, Method, Msg, Output, SampleId, Sink};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
 use common::{bin_dir, env_count, release_binary, write_results};
 use rustix::process::{kill_process, Pid, Signal};
 use serde_json::json;
-use sins_align::identification::AxisSnapshot;
-use sins_align::mechanisation::Epoch;
-use sins_align::methods::{build, lockstep, Aligner, AxisStage, Stages};
+use sins_align::methods::Aligner;
 use sins_align::sim::{Scenario, Simulator};
-use sins_align::{Estimate, ImuSample, MethodOptions, METHODS};
+use sins_align::{AlignmentConfig, Estimate, ImuSample, MethodConfig, METHODS};
 
 /// The sample rate of every run, Hz.
 const RATE_HZ: f64 = 200.0;
@@ -58,13 +59,14 @@ fn main() -> anyhow::Result<()> {
     let samples = simulate(n)?;
     let mut offline = Vec::new();
     for name in METHODS {
-        let options = MethodOptions::default();
+        let mut options = AlignmentConfig::at(34.0, 0.0);
+        options.method = MethodConfig::by_name(name)?;
         let every = estimate_every();
-        let (one, last) = median_rate(repeats, n, || one_thread(name, &options, &samples, every))?;
+        let (one, last) = median_rate(repeats, n, || one_thread(&options, &samples, every))?;
         println!("{name:>5}  1 thread : {:>6.2} M samples/s", one / 1e6);
         offline.push(json!({"method": name, "threads": 1, "samples_per_s": one}));
         // What alignd does: an estimate for every sample.
-        let (each, _) = median_rate(repeats, n, || one_thread(name, &options, &samples, 1))?;
+        let (each, _) = median_rate(repeats, n, || one_thread(&options, &samples, 1))?;
         println!(
             "{name:>5}  1 thread, an estimate per sample: {:>6.2} M samples/s",
             each / 1e6
@@ -75,14 +77,17 @@ fn main() -> anyhow::Result<()> {
             "estimate_per_sample": true,
             "samples_per_s": each,
         }));
-        if build(name, &options)?.axes.is_some() {
+        if options.build()?.axes.is_some() {
             let (four, last_parallel) =
-                median_rate(repeats, n, || axis_workers(name, &options, &samples))?;
+                median_rate(repeats, n, || parallel_pipeline(&options, &samples))?;
             if last_parallel != last {
                 bail!("{name}: the worker-thread estimate differs from the one-thread one");
             }
-            println!("{name:>5}  4 threads: {:>6.2} M samples/s", four / 1e6);
-            offline.push(json!({"method": name, "threads": 4, "samples_per_s": four}));
+            println!(
+                "{name:>5}  pipeline with parallel axes (6 threads): {:>6.2} M samples/s",
+                four / 1e6
+            );
+            offline.push(json!({"method": name, "threads": 6, "pipeline": "parallel_axes", "samples_per_s": four}));
         }
     }
 
@@ -132,12 +137,11 @@ fn estimate_every() -> usize {
 
 /// One thread: `Stages::push`, an estimate every `every` samples.
 fn one_thread(
-    name: &str,
-    options: &MethodOptions,
+    options: &AlignmentConfig,
     samples: &[ImuSample],
     every: usize,
 ) -> anyhow::Result<Option<Estimate>> {
-    let mut a = build(name, options)?;
+    let mut a = options.build()?;
     for (k, s) in samples.iter().enumerate() {
         a.push(s)?;
         if k % every == 0 {
@@ -147,59 +151,55 @@ fn one_thread(
     Ok(a.estimate())
 }
 
-/// Mechanisation and solver on this thread, one worker thread per axis, one round trip per
-/// epoch (what `alignd --parallel-axes` does).
-fn axis_workers(
-    name: &str,
-    options: &MethodOptions,
+/// The daemon's pipeline with `parallel_axes` (a thread per stage, the axes on three workers),
+/// fed from memory: what `alignd --parallel-axes` does with a backlog, without IPC. Returns the
+/// estimate answered to the last sample.
+fn parallel_pipeline(
+    options: &AlignmentConfig,
     samples: &[ImuSample],
 ) -> anyhow::Result<Option<Estimate>> {
-    let Stages {
-        mut mechanisation,
-        axes,
-        mut solver,
-    } = build(name, options)?;
-    let axes = axes.context("a method without axes")?;
-    thread::scope(|scope| {
-        let mut jobs = Vec::with_capacity(3);
-        let mut snapshots = Vec::with_capacity(3);
-        for stage in axes {
-            let (job_tx, job_rx) = mpsc::sync_channel::<Epoch>(16);
-            let (snap_tx, snap_rx) = mpsc::sync_channel::<Option<AxisSnapshot>>(16);
-            scope.spawn(move || axis_worker(stage, &job_rx, &snap_tx));
-            jobs.push(job_tx);
-            snapshots.push(snap_rx);
-        }
-        for (k, s) in samples.iter().enumerate() {
-            if let Some(epoch) = mechanisation.push(s)? {
-                for job in &jobs {
-                    job.send(epoch).context("an axis worker ended")?;
-                }
-                let mut snaps = [None; 3];
-                for (slot, rx) in snaps.iter_mut().zip(&snapshots) {
-                    *slot = rx.recv().context("an axis worker ended")?;
-                }
-                solver.observe(&epoch, lockstep(snaps).as_ref());
+    /// Keeps the estimate of the last answer.
+    struct Last(mpsc::Sender<Option<Estimate>>, Option<Estimate>);
+    impl Sink for Last {
+        fn put(&mut self, msg: Output) -> anyhow::Result<()> {
+            if let Msg::Sample(solved) = msg {
+                self.1 = solved.estimate;
             }
-            if k % estimate_every() == 0 {
-                std::hint::black_box(solver.solve());
-            }
+            Ok(())
         }
-        Ok(solver.solve())
-    })
-}
-
-/// Updates one axis per received epoch until the sender is gone.
-fn axis_worker(
-    mut stage: AxisStage,
-    jobs: &mpsc::Receiver<Epoch>,
-    out: &mpsc::SyncSender<Option<AxisSnapshot>>,
-) {
-    for epoch in jobs {
-        if out.send(stage.update(&epoch)).is_err() {
-            return;
+        fn finish(self) -> anyhow::Result<()> {
+            self.0
+                .send(self.1)
+                .map_err(|_| anyhow::anyhow!("the bench has ended"))
         }
     }
+    let settings = pipeline::Settings {
+        method: Method {
+            config: options.clone(),
+        },
+        parallel_axes: true,
+        queue_capacity: 1024,
+    };
+    let (tx, rx) = mpsc::channel();
+    pipeline::run(
+        &settings,
+        |inlet: &mut dyn Inlet| {
+            for (k, sample) in samples.iter().enumerate() {
+                let id = SampleId {
+                    seq: k as u64,
+                    t_ns: (sample.t * 1e9).round() as u64,
+                    send_ns: 0,
+                };
+                inlet.send(Msg::Sample(Accepted {
+                    id,
+                    sample: *sample,
+                }))?;
+            }
+            Ok(())
+        },
+        || Ok(Last(tx, None)),
+    )?;
+    rx.recv().context("the pipeline gave no last answer")
 }
 
 /// Runs `command` to completion; fails with its stderr if it fails.
@@ -275,7 +275,7 @@ fn alignd_memory(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::V
     let replay = release_binary(bin_dir, "sensor-replay")?;
     let prefix = format!("bench-memory-{}", std::process::id());
     let mut child = Command::new(&alignd)
-        .args(["run", "--service-prefix", &prefix])
+        .args(["run", "--latitude", "34", "--service-prefix", &prefix])
         .env("RUST_LOG", "info")
         .stdin(Stdio::null())
         .stdout(Stdio::null())

@@ -1,4 +1,4 @@
-//! Euler angles, direction cosine matrices and quaternions in the PSINS convention (alignment-math.md §1.2).
+//! Euler angles, direction cosine matrices and quaternions in the PSINS convention (docs/alignment.md §1.2).
 //!
 //! Navigation frame ENU, body frame Right-Forward-Up, `att = [pitch θ, roll γ, yaw ψ]` (rad), rotated
 //! yaw, pitch, roll: C_b^n = Rz(ψ) Rx(θ) Ry(γ). Yaw is positive counter-clockwise (north toward west);
@@ -64,6 +64,42 @@ pub fn heading(yaw: f64) -> f64 {
         0.0
     } else {
         h
+    }
+}
+
+/// An attitude as the tools report it: PSINS Euler angles, compass heading and q_b^n, all from
+/// one C_b^n, and the 1σ per angle. The attitude CSV, the daemon's answers and the offline summary
+/// are all made from this one conversion, so they agree bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Angles {
+    /// Pitch, deg.
+    pub pitch_deg: f64,
+    /// Roll, deg.
+    pub roll_deg: f64,
+    /// Yaw (counter-clockwise), deg.
+    pub yaw_deg: f64,
+    /// Compass heading (clockwise from north), deg.
+    pub heading_deg: f64,
+    /// q_b^n [w, x, y, z] (body RFU → nav ENU).
+    pub q_b_n: [f64; 4],
+    /// 1σ of [pitch, roll, yaw], deg.
+    pub sigma_deg: [f64; 3],
+}
+
+impl Angles {
+    /// From C_b^n and the 1σ of [pitch, roll, yaw] (rad).
+    pub fn new(c_b_to_n: &Matrix3<f64>, sigma: &Vector3<f64>) -> Angles {
+        let att = dcm_to_euler(c_b_to_n).map(f64::to_degrees);
+        let q = dcm_to_quat(c_b_to_n);
+        let s = sigma.map(f64::to_degrees);
+        Angles {
+            pitch_deg: att[0],
+            roll_deg: att[1],
+            yaw_deg: att[2],
+            heading_deg: heading(att[2].to_radians()).to_degrees(),
+            q_b_n: [q.w, q.i, q.j, q.k],
+            sigma_deg: [s[0], s[1], s[2]],
+        }
     }
 }
 

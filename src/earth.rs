@@ -1,4 +1,4 @@
-//! Earth model and the inertial-frame decomposition (alignment-math.md §1.3, §2).
+//! Earth model and the inertial-frame decomposition (docs/alignment.md §1.3, §2).
 //!
 //! Frames: `n` local level East-North-Up, `e` ECEF, `i0` the e-frame frozen at t0 = 0
 //! (z along the polar axis, x in the local meridian, longitude taken as 0).

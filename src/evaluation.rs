@@ -2,7 +2,7 @@
 //! sampled at given alignment times. Pure: the caller decides how runs are scheduled.
 
 use crate::attitude::{euler_error, euler_to_dcm, Euler};
-use crate::methods::{build, Aligner, MethodError, MethodOptions};
+use crate::methods::{Aligner, Context, MethodConfig, MethodError};
 use crate::sim::{Scenario, ScenarioError, Simulator};
 
 /// Error building or running an evaluation.
@@ -28,14 +28,14 @@ pub type RunErrors = Vec<Vec<Option<Euler>>>;
 pub fn evaluate_run(
     scenario: &Scenario,
     seed: u64,
-    methods: &[&str],
-    opts: &MethodOptions,
+    methods: &[MethodConfig],
+    ctx: &Context,
     times: &[f64],
 ) -> Result<RunErrors, EvaluationError> {
     let mut sim = Simulator::new(scenario, seed)?;
     let mut aligners: Vec<_> = methods
         .iter()
-        .map(|m| build(m, opts))
+        .map(|m| m.build(ctx))
         .collect::<Result<_, _>>()?;
     let mut out = vec![vec![None; times.len()]; methods.len()];
     let mut next = 0;

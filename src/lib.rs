@@ -1,11 +1,14 @@
 //! # sins-align
 //!
-//! Inertial-frame coarse alignment of a strapdown INS on a swaying base (the mathematics is in
-//! `alignment-math.md`; equation numbers in the docs refer to it).
+//! Inertial-frame coarse alignment of a strapdown INS on a swaying base. The mathematics, its
+//! conventions and where each equation lives in the code are in the repository's
+//! `docs/alignment.md`; equation (eq. N) and section (§N) numbers in these docs refer to it.
 //!
 //! The library is pure: it takes IMU samples and returns attitude estimates, with no threads, no IPC and
 //! no I/O in the maths, so the same code runs offline, in the daemon `alignd`, and in the benchmarks.
 //!
+//! - [`config`]: the one typed configuration (site, sensor, mechanisation, method, input);
+//! - [`input`]: the input policy (validation, gaps, restarts) shared by the offline tool and the daemon;
 //! - [`earth`]: constants, gravity, C_e^n, C_{i0}^n(t), closed forms f^{i0}, V^{i0}, P^{i0};
 //! - [`attitude`]: the PSINS Euler convention, DCMs and quaternions;
 //! - [`mechanisation`]: q_b^{b0}, V^{b0}, P^{b0} with coning and sculling;
@@ -20,19 +23,22 @@
 //! - [`io`]: the IMU, attitude and truth CSV formats and binary recordings.
 
 pub mod attitude;
+pub mod config;
 pub mod earth;
 pub mod evaluation;
 pub mod identification;
 pub mod imu;
+pub mod input;
 pub mod io;
 pub mod lifecycle;
 pub mod limit;
 pub mod mechanisation;
+pub mod methods;
 pub mod plausibility;
 pub mod ranges;
-pub mod methods;
 pub mod sim;
 pub mod triad;
 
+pub use config::AlignmentConfig;
 pub use imu::{ImuSample, SampleError, SampleKind};
-pub use methods::{build, Aligner, Estimate, MethodOptions, DEFAULT_METHOD, METHODS};
+pub use methods::{Aligner, Estimate, MethodConfig, DEFAULT_METHOD, METHODS};

@@ -1,4 +1,4 @@
-//! The theoretical accuracy limit of self-alignment (alignment-math.md §8, eq. 24–25).
+//! The theoretical accuracy limit of self-alignment (docs/alignment.md §8, eq. 24–25).
 
 use crate::attitude::{euler_error, euler_to_dcm, skew, Euler};
 use crate::earth::{Earth, OMEGA_IE};

@@ -1,4 +1,4 @@
-//! Strapdown mechanisation in the frozen start-up body frame b0 (alignment-math.md §3; PSINS `cnscl`, `qupdt`).
+//! Strapdown mechanisation in the frozen start-up body frame b0 (docs/alignment.md §3; PSINS `cnscl`, `qupdt`).
 //!
 //! b0 is inertial, so there is no earth-rate term: the gyros' ω_ib^b drives q_b^{b0} directly, and the
 //! specific force rotated into b0 integrates to the apparent velocity V^{b0} (m/s) and position P^{b0} (m).

@@ -95,7 +95,15 @@ pub static SWAY_ANGLE_RAD: Range = Range {
 
 /// What the monitor allows. The defaults admit any moored-ship sea state up to 10° of angular sway per
 /// axis and 1 m of linear sway per axis at any period, navigation-grade to MEMS sensors, |L| ≤ 89°.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    serde::Serialize,
+    serde::Deserialize,
+    documented::DocumentedFields,
+)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlausibilityConfig {
     /// Window W over which the specific force is averaged, s. Default 20 s: the sway allowance falls as

@@ -143,6 +143,8 @@ mod tests {
             "not a number; allowed: [50, 2000] Hz"
         );
         assert_eq!(RATE_HZ.parse(" 100 "), Ok(100.0));
-        assert!(LATITUDE_DEG.help("Latitude").ends_with("(allowed: [-89, 89] deg)"));
+        assert!(LATITUDE_DEG
+            .help("Latitude")
+            .ends_with("(allowed: [-89, 89] deg)"));
     }
 }

@@ -1,27 +1,33 @@
-//! Alignment accuracy against simulated truth and the theoretical limit (alignment-math.md §8, §11).
+//! Alignment accuracy against simulated truth and the theoretical limit (docs/alignment.md §8, §11).
 //! Long simulations: run with `cargo test --release`.
 
 use sins_align::earth::{Earth, ARCSEC};
 use sins_align::evaluation::evaluate_run;
 use sins_align::identification::Domain;
 use sins_align::limit::limit;
+use sins_align::methods::{Context, MethodConfig, ObaConfig, PkfConfig, TradConfig};
 use sins_align::sim::{Scenario, Simulator};
-use sins_align::MethodOptions;
+use sins_align::AlignmentConfig;
 
 const TIMES: [f64; 4] = [60.0, 120.0, 300.0, 600.0];
 
-fn options(s: &Scenario) -> MethodOptions {
-    MethodOptions {
-        latitude: s.latitude_deg.to_radians(),
-        height: s.height_m,
-        tn: 600.0,
-        ..MethodOptions::default()
-    }
+fn context(s: &Scenario) -> Context {
+    AlignmentConfig::at(s.latitude_deg, s.height_m)
+        .context()
+        .unwrap()
+}
+
+/// The methods by name, with their defaults (T_n = 600 s).
+fn by_name(methods: &[&str]) -> Vec<MethodConfig> {
+    methods
+        .iter()
+        .map(|m| MethodConfig::by_name(m).unwrap())
+        .collect()
 }
 
 /// Errors (arcsec, [pitch, roll, yaw]) of `methods` on `scenario`, noise seed 1, at `times`.
 fn errors(scenario: &Scenario, methods: &[&str], times: &[f64]) -> Vec<Vec<[f64; 3]>> {
-    evaluate_run(scenario, 1, methods, &options(scenario), times)
+    evaluate_run(scenario, 1, &by_name(methods), &context(scenario), times)
         .unwrap()
         .into_iter()
         .map(|m| {
@@ -39,11 +45,11 @@ fn error_free_direct_methods_are_near_exact() {
     for name in ["static", "sway"] {
         let sc = Scenario::by_name(name).unwrap().error_free();
         for domain in [Domain::Velocity, Domain::Position] {
-            let opts = MethodOptions {
-                domain,
-                ..options(&sc)
-            };
-            let e = evaluate_run(&sc, 1, &["trad", "oba"], &opts, &[600.0]).unwrap();
+            let methods = [
+                MethodConfig::Trad(TradConfig { domain }),
+                MethodConfig::Oba(ObaConfig { domain }),
+            ];
+            let e = evaluate_run(&sc, 1, &methods, &context(&sc), &[600.0]).unwrap();
             for (m, method) in ["trad", "oba"].iter().enumerate() {
                 let [p, r, y]: [f64; 3] = (e[m][0].unwrap() / ARCSEC).into();
                 assert!(
@@ -150,19 +156,26 @@ fn pkf_suppresses_linear_sway() {
 #[test]
 fn sway_band_suppresses_the_latest_oscillation() {
     let sc = Scenario::by_name("sway-heavy").unwrap();
-    let mean_abs_yaw = |opts: &MethodOptions| {
+    let mean_abs_yaw = |pkf: PkfConfig| {
         (1..=4)
             .map(|seed| {
-                let e = evaluate_run(&sc, seed, &["pkf"], opts, &[120.0]).unwrap();
+                let e = evaluate_run(
+                    &sc,
+                    seed,
+                    &[MethodConfig::Pkf(pkf)],
+                    &context(&sc),
+                    &[120.0],
+                )
+                .unwrap();
                 (e[0][0].unwrap()[2] / ARCSEC).abs()
             })
             .sum::<f64>()
             / 4.0
     };
-    let with = mean_abs_yaw(&options(&sc));
-    let without = mean_abs_yaw(&MethodOptions {
-        pkf_sway: None,
-        ..options(&sc)
+    let with = mean_abs_yaw(PkfConfig::default());
+    let without = mean_abs_yaw(PkfConfig {
+        sway: None,
+        ..PkfConfig::default()
     });
     assert!(
         with < 0.5 * without,

@@ -1,18 +1,19 @@
 //! The three per-axis identifications are independent values: updating them on three threads gives
 //! bit-identical estimates to the sequential `Stages::push`.
 
-use sins_align::methods::{build, lockstep, Aligner};
+use sins_align::methods::{lockstep, Aligner};
 use sins_align::sim::{Scenario, Simulator};
-use sins_align::MethodOptions;
+use sins_align::{AlignmentConfig, MethodConfig};
 
 #[test]
 fn axes_on_three_threads_are_bit_identical_to_sequential() {
     let mut sc = Scenario::by_name("sway-linear").unwrap();
     sc.duration_s = 30.0;
     for method in ["rls", "akf", "pkf"] {
-        let opts = MethodOptions::default();
-        let mut sequential = build(method, &opts).unwrap();
-        let mut staged = build(method, &opts).unwrap();
+        let mut config = AlignmentConfig::at(sc.latitude_deg, sc.height_m);
+        config.method = MethodConfig::by_name(method).unwrap();
+        let mut sequential = config.build().unwrap();
+        let mut staged = config.build().unwrap();
         let mut axes = staged
             .axes
             .take()

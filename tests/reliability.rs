@@ -1,6 +1,6 @@
 //! Cross-process reliability tests (issue 5): bad samples, process faults and overload, each
 //! against the real `alignd`, `sensor-replay` and `align-client` binaries. Each row of
-//! `docs/failure-behaviour.md` names the test here that checks it.
+//! the README's "Failure behaviour" table names the test here that checks it.
 //!
 //! Run `cargo build --release --workspace` first (the tests start the release binaries). Every
 //! test uses its own service prefix and temporary directory and kills its children on drop.
@@ -82,7 +82,7 @@ fn assert_accounting(s: &HashMap<String, String>) {
 }
 
 fn alignd(dir: &TempDir, prefix: &str, tag: &str, extra: &[&str]) -> Proc {
-    let mut args = vec!["run", "--service-prefix", prefix];
+    let mut args = vec!["run", "--latitude", "34", "--service-prefix", prefix];
     args.extend_from_slice(extra);
     Proc::spawn(
         "alignd",

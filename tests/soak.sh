@@ -44,7 +44,7 @@ samples=$(awk -v s="$SOAK_S" 'BEGIN { printf "%d", s * 200 }')
 warmup=$(( samples * SOAK_WARMUP_PCT / 100 ))
 echo "soak: ${SOAK_S} s of 200 Hz sway data = ${samples} samples at max speed, prefix ${PREFIX}"
 
-"$BIN/alignd" run --service-prefix "$PREFIX" 2>"$TMP/alignd.log" &
+"$BIN/alignd" run --latitude 34 --service-prefix "$PREFIX" 2>"$TMP/alignd.log" &
 ALIGND_PID=$!
 
 status_line() {

@@ -118,6 +118,8 @@ fn stream(dir: &TempDir, tag: &str, input: &Path, options: StreamOptions) -> Str
     let alignd_log = dir.path(&format!("{tag}-alignd.log"));
     let mut alignd_args = vec![
         "run",
+        "--latitude",
+        "34",
         "--service-prefix",
         &prefix,
         "--record-attitude",
@@ -412,12 +414,8 @@ fn record_round_trip(dir: &TempDir) -> (PathBuf, Streamed) {
     assert_eq!(records.len(), csv.len());
     for (k, (r, s)) in records.iter().zip(&csv).enumerate() {
         assert_eq!(r.seq, k as u64);
-        assert_eq!(r.t_ns, (s.t * 1e9).round() as u64);
-        assert_eq!(r.dt_ns, (s.dt * 1e9).round() as u64);
-        assert_eq!(
-            (r.gyro, r.accel),
-            (<[f64; 3]>::from(s.gyro), <[f64; 3]>::from(s.accel))
-        );
+        assert_eq!((r.t_ns, r.dt_ns), (s.t_ns, s.dt_ns));
+        assert_eq!((r.gyro, r.accel), (s.gyro, s.accel));
     }
 
     let second = stream(dir, "bin", &rec, StreamOptions::default());
@@ -474,7 +472,11 @@ fn rejected_samples_are_counted_by_reason_and_never_answered() {
     let prefix = unique_prefix("rejected");
     // alignd expects 100 Hz; every 200 Hz sample has a bad interval.
     let config = dir.path("alignd.toml");
-    std::fs::write(&config, "[validation]\nsample_interval_s = 0.01\n").unwrap();
+    std::fs::write(
+        &config,
+        "[site]\nlatitude_deg = 34.0\n[input]\nrate_hz = 100.0\n",
+    )
+    .unwrap();
     let log = dir.path("alignd.log");
     let mut alignd = Proc::spawn(
         "alignd",
@@ -536,7 +538,7 @@ fn rejected_samples_are_counted_by_reason_and_never_answered() {
     // Logged once per burst: the first rejection, then the count at the end of the burst.
     assert_eq!(text.matches("rejected IMU sample").count(), 1, "{text}");
     assert!(
-        text.contains("2048 IMU samples rejected in a burst from seq 0 to the end"),
+        text.contains("2048 IMU samples rejected in a burst from seq 0"),
         "{text}"
     );
 }
@@ -554,6 +556,8 @@ fn sigterm_and_sigint_stop_alignd_cleanly_with_exit_code_0() {
             &binary("alignd"),
             &[
                 "run",
+                "--latitude",
+                "34",
                 "--service-prefix",
                 &prefix,
                 "--record-attitude",
@@ -611,6 +615,8 @@ fn a_restart_request_restarts_the_alignment_without_losing_samples() {
         &binary("alignd"),
         &[
             "run",
+            "--latitude",
+            "34",
             "--service-prefix",
             &prefix,
             "--record-attitude",

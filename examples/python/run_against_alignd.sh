@@ -46,7 +46,7 @@ cleanup() {
 }
 trap cleanup EXIT
 
-"$BIN/alignd" run --service-prefix "$PREFIX" >"$WORK/alignd.log" 2>&1 &
+"$BIN/alignd" run --latitude 34 --service-prefix "$PREFIX" >"$WORK/alignd.log" 2>&1 &
 ALIGND=$!
 
 "$PYTHON" "$ROOT/examples/python/consumer.py" --prefix "$PREFIX" --count "$COUNT" --timeout-s 30 \

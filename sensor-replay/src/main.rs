@@ -31,6 +31,7 @@ use crate::play::Speed;
 struct Cli {
     /// Service prefix P: samples go to (or come from) P/imu.
     #[arg(long, global = true, value_name = "P", default_value = DEFAULT_PREFIX)]
+    // PREFIX-CHECK
     service_prefix: String,
 
     #[command(subcommand)]
@@ -165,6 +166,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             let summary = play::play(&samples, &options)?;
             writeln!(std::io::stdout(), "{}", summary.line())?;
+            if summary.all_rejected() {
+                anyhow::bail!(
+                    "alignd rejected all {} samples (`align-client --service-prefix {} status` \
+                     counts them by reason; a wrong rate, units or time stamps?)",
+                    summary.sent,
+                    options.prefix
+                );
+            }
             Ok(())
         }
         Command::Record(args) => {

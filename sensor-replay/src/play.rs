@@ -96,6 +96,8 @@ pub struct Summary {
     pub duration: Duration,
     /// Samples answered by alignd on `P/attitude`.
     pub answered: u64,
+    /// Whether an alignd published `P/attitude` at the end.
+    pub alignd: bool,
     /// Sending lateness against the schedule, ns (empty at `--speed max`).
     pub jitter: Histogram<u64>,
     /// Ended early by SIGINT/SIGTERM.
@@ -105,6 +107,11 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// An alignd was there, samples were sent and it answered none: it rejected them all.
+    pub fn all_rejected(&self) -> bool {
+        self.alignd && self.sent > 0 && self.answered == 0 && !self.interrupted
+    }
+
     /// The one line printed at the end.
     pub fn line(&self) -> String {
         let secs = self.duration.as_secs_f64();
@@ -217,6 +224,7 @@ pub fn play(samples: &[WireImu], options: &Options) -> anyhow::Result<Summary> {
         sent: 0,
         duration: Duration::ZERO,
         answered: 0,
+        alignd: false,
         // 1 ns to 1 h, 3 significant digits.
         jitter: Histogram::new_with_bounds(1, 3_600_000_000_000, 3)?,
         interrupted: false,
@@ -292,6 +300,7 @@ pub fn play(samples: &[WireImu], options: &Options) -> anyhow::Result<Summary> {
     summary.duration = last_send.duration_since(start);
     finish_answers(&mut answers, &samples[..summary.sent as usize], options)?;
     summary.answered = answers.answered;
+    summary.alignd = answers.alignd_present();
     Ok(summary)
 }
 
@@ -421,6 +430,7 @@ mod tests {
             sent: 200,
             duration: Duration::from_secs(1),
             answered: 200,
+            alignd: true,
             jitter,
             interrupted: false,
             speed: Speed::Factor(1.0),
@@ -434,5 +444,11 @@ mod tests {
         );
         assert!(line.contains("p99 99.0 us"), "{line}");
         assert!(line.ends_with("answered 200 of 200 by alignd"), "{line}");
+        assert!(!summary.all_rejected());
+        let rejected = Summary {
+            answered: 0,
+            ..summary
+        };
+        assert!(rejected.all_rejected());
     }
 }

@@ -12,7 +12,8 @@ use sins_align::io::recording::{ImuRecord, ImuRecordingWriter, RecordingHeader, 
 use sins_align_client::{create_node, ImuSubscriber, WaitMode, IMU_LAYOUT_VERSION};
 use tracing::{info, warn};
 
-use crate::source::{library_kind, WireImu};
+use crate::source::WireImu;
+use alignd::convert::library_kind;
 
 /// When to stop (besides SIGINT/SIGTERM).
 #[derive(Debug, Clone)]
@@ -181,7 +182,7 @@ mod tests {
             [0.1, 0.2, f64::MIN_POSITIVE],
         );
         let record = to_record(&wire).unwrap();
-        assert_eq!(crate::source::record_to_wire(&record), wire);
+        assert_eq!(alignd::convert::to_wire(&record), wire);
         let mut foreign = wire;
         foreign.layout_version = 2;
         assert_eq!(to_record(&foreign), None);

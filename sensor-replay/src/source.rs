@@ -1,43 +1,21 @@
 //! Where the replayed samples come from: an IMU CSV, a recording, or the simulator. All of them
-//! are loaded and converted up front, so a bad row fails before the first sample is sent.
+//! are loaded and converted up front, so a malformed row fails before the first sample is sent;
+//! a CSV's records are sent as the offline reader yields them (dirty rows included), so the
+//! daemon's input policy judges exactly what `sins-align align` judges on the same file.
 
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::Path;
 
+use alignd::convert::{to_wire as record_to_wire, wire_kind};
 use anyhow::{bail, Context};
-use sins_align::io::recording::{read_imu_recording, ImuRecord, MAGIC};
-use sins_align::io::ImuCsvReader;
+use sins_align::io::recording::{read_imu_recording, MAGIC};
+use sins_align::io::{to_ns, ImuCsvReader};
 use sins_align::sim::{Scenario, Simulator};
-use sins_align::{ImuSample, SampleKind};
+use sins_align::ImuSample;
 
 /// The wire type published on `P/imu`.
 pub type WireImu = sins_align_client::ImuSample;
-
-/// The wire code of a library sample kind.
-pub fn wire_kind(kind: SampleKind) -> sins_align_client::SampleKind {
-    match kind {
-        SampleKind::Rate => sins_align_client::SampleKind::Rate,
-        SampleKind::Increment => sins_align_client::SampleKind::Increment,
-    }
-}
-
-/// The library kind of a wire kind.
-pub fn library_kind(kind: sins_align_client::SampleKind) -> SampleKind {
-    match kind {
-        sins_align_client::SampleKind::Rate => SampleKind::Rate,
-        sins_align_client::SampleKind::Increment => SampleKind::Increment,
-    }
-}
-
-/// Seconds to integer ns, `(s * 1e9).round()`, for a finite, non-negative time below 2^64 ns.
-fn to_ns(seconds: f64) -> Option<u64> {
-    let ns = (seconds * 1e9).round();
-    // 2^64 as f64 is exact; every f64 below it converts without saturation.
-    (0.0..18_446_744_073_709_551_616.0)
-        .contains(&ns)
-        .then_some(ns as u64)
-}
 
 /// The wire sample with `seq`, `t_ns = (t * 1e9).round()`, `dt_ns = (dt * 1e9).round()`.
 pub fn to_wire(seq: u64, s: &ImuSample) -> anyhow::Result<WireImu> {
@@ -62,11 +40,6 @@ pub fn to_wire(seq: u64, s: &ImuSample) -> anyhow::Result<WireImu> {
     ))
 }
 
-/// The wire sample of a recorded one, exactly (same `seq`, `t_ns`, `dt_ns`, values).
-pub fn record_to_wire(r: &ImuRecord) -> WireImu {
-    WireImu::new(wire_kind(r.kind), r.seq, r.t_ns, r.dt_ns, r.gyro, r.accel)
-}
-
 /// Loads `path`: a recording if it starts with the recording magic, an IMU CSV otherwise.
 pub fn from_file(path: &Path) -> anyhow::Result<Vec<WireImu>> {
     let open = || File::open(path).with_context(|| format!("opening {}", path.display()));
@@ -82,11 +55,10 @@ pub fn from_file(path: &Path) -> anyhow::Result<Vec<WireImu>> {
         let reader = ImuCsvReader::new(BufReader::new(open()?))
             .with_context(|| format!("reading IMU CSV {}", path.display()))?;
         reader
-            .enumerate()
-            .map(|(k, sample)| {
-                let sample =
-                    sample.with_context(|| format!("reading IMU CSV {}", path.display()))?;
-                to_wire(k as u64, &sample).with_context(|| format!("IMU CSV {}", path.display()))
+            .map(|record| {
+                let record =
+                    record.with_context(|| format!("reading IMU CSV {}", path.display()))?;
+                Ok(record_to_wire(&record))
             })
             .collect()
     }
@@ -114,16 +86,7 @@ pub fn from_scenario(
 mod tests {
     use super::*;
     use nalgebra::Vector3;
-
-    #[test]
-    fn seconds_become_rounded_ns() {
-        assert_eq!(to_ns(0.005), Some(5_000_000));
-        assert_eq!(to_ns(3.0 * 0.005), Some(15_000_000));
-        assert_eq!(to_ns(0.0), Some(0));
-        assert_eq!(to_ns(-1e-3), None);
-        assert_eq!(to_ns(f64::NAN), None);
-        assert_eq!(to_ns(1e11), None);
-    }
+    use sins_align::SampleKind;
 
     #[test]
     fn csv_and_simulator_samples_map_to_the_same_wire_samples() {

@@ -2,14 +2,8 @@
 //! answer per accepted IMU sample on `P/attitude` and the counters on `P/status` about once a
 //! second, restarts on request (`P/control`).
 //!
-//! This file only parses the command line and wires the modules together:
-//! [`config`] (every parameter), [`pipeline`] (the threads and queues), [`ingest`] (input
-//! validation), [`publish`] (answers, status, recording).
-
-mod config;
-mod ingest;
-mod pipeline;
-mod publish;
+//! This file only parses the command line and wires the library's modules together
+//! (`alignd::config`, `alignd::pipeline`, `alignd::ingest`, `alignd::publish`).
 
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -23,7 +17,9 @@ use sins_align_client::WaitMode;
 use tracing::info;
 use tracing_subscriber::EnvFilter;
 
-use crate::config::Config;
+use alignd::config::Config;
+use alignd::{ingest, pipeline, publish};
+use sins_align::ranges::{HEIGHT_M, LATITUDE_DEG, RATE_HZ};
 
 /// SINS inertial-frame coarse alignment served over iceoryx2.
 #[derive(Debug, Parser)]
@@ -46,14 +42,20 @@ struct RunArgs {
     /// TOML configuration (see `alignd print-config`); flags override its values.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// Latitude of the site, deg (north positive).
-    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true, value_parser = LATITUDE_DEG.parser(),
+          help = LATITUDE_DEG.help("Latitude of the site, deg north; required here or as [site] latitude_deg in the configuration"))]
     latitude: Option<f64>,
+    #[arg(long, value_name = "M", allow_hyphen_values = true, value_parser = HEIGHT_M.parser(),
+          help = HEIGHT_M.help("Height of the site, m (default: the configuration's, else 0)"))]
+    height: Option<f64>,
+    #[arg(long, value_name = "HZ", value_parser = RATE_HZ.parser(),
+          help = RATE_HZ.help("IMU rate, Hz (default: the configuration's, else learned from the first samples)"))]
+    rate: Option<f64>,
     /// Alignment method (see `sins-align methods`).
     #[arg(long, value_name = "M")]
     method: Option<String>,
     /// Service prefix P: P/imu, P/attitude, P/status, P/control.
-    #[arg(long, value_name = "P")]
+    #[arg(long, value_name = "P")] // PREFIX-CHECK
     service_prefix: Option<String>,
     /// Run the three per-axis identifications on three worker threads.
     #[arg(long)]
@@ -100,62 +102,76 @@ fn configure(args: RunArgs) -> anyhow::Result<Config> {
         Some(path) => Config::from_file(path)?,
         None => Config::default(),
     };
+    let alignment = &mut config.alignment;
     if let Some(latitude) = args.latitude {
-        config.site.latitude_deg = latitude;
+        alignment.site.latitude_deg = Some(latitude);
+    }
+    if let Some(height) = args.height {
+        alignment.site.height_m = height;
+    }
+    if let Some(rate) = args.rate {
+        alignment.input.rate_hz = Some(rate);
     }
     if let Some(method) = args.method {
-        config.method.name = method;
+        if method != alignment.method.name() {
+            alignment.method = sins_align::MethodConfig::by_name(&method)?;
+        }
     }
+    let daemon = &mut config.daemon;
     if let Some(prefix) = args.service_prefix {
-        config.service.prefix = prefix;
+        daemon.service.prefix = prefix;
     }
-    config.pipeline.parallel_axes |= args.parallel_axes;
-    config.pipeline.busy_poll |= args.busy_poll;
+    daemon.pipeline.parallel_axes |= args.parallel_axes;
+    daemon.pipeline.busy_poll |= args.busy_poll;
     if let Some(path) = args.record_attitude {
-        config.record.attitude = Some(path);
+        daemon.record.attitude = Some(path);
     }
     config.validate().context("invalid configuration")?;
     Ok(config)
 }
 
 fn serve(config: Config) -> anyhow::Result<()> {
-    let prefix = config.service.prefix.clone();
+    let (alignment, daemon) = (&config.alignment, &config.daemon);
+    let prefix = daemon.service.prefix.clone();
+    let method = alignment.method.name();
     let settings = pipeline::Settings {
         method: pipeline::Method {
-            name: config.method.name.clone(),
-            options: config.method_options(),
+            config: alignment.clone(),
         },
-        parallel_axes: config.pipeline.parallel_axes,
-        queue_capacity: config.pipeline.queue_capacity,
+        parallel_axes: daemon.pipeline.parallel_axes,
+        queue_capacity: daemon.pipeline.queue_capacity,
     };
     let ingest = ingest::Settings {
         prefix: prefix.clone(),
-        limits: ingest::Limits::new(&config.validation),
-        status_interval: Duration::from_secs_f64(config.status.interval_s),
-        wait: if config.pipeline.busy_poll {
+        input: alignment.input,
+        status_interval: Duration::from_secs_f64(daemon.status.interval_s),
+        wait: if daemon.pipeline.busy_poll {
             WaitMode::BusyPoll
         } else {
             WaitMode::Event
         },
     };
+    let latitude_deg = alignment.latitude_deg()?;
     let publish = publish::Settings {
         prefix: prefix.clone(),
-        method: config.method.name.clone(),
-        policy: config.aligned,
-        record: config.record.attitude.clone(),
+        method: method.to_owned(),
+        policy: alignment.aligned,
+        record: daemon.record.attitude.clone(),
         site: Site {
-            latitude_deg: config.site.latitude_deg,
-            height_m: config.site.height_m,
-            text: config.site.name.clone(),
+            latitude_deg,
+            height_m: alignment.site.height_m,
+            text: alignment.site.name.clone(),
         },
-        rate_hz: 1.0 / config.validation.sample_interval_s,
+        rate_hz: alignment.input.rate_hz.unwrap_or(0.0),
     };
     info!(
         prefix,
-        method = config.method.name,
-        latitude_deg = config.site.latitude_deg,
-        parallel_axes = config.pipeline.parallel_axes,
-        busy_poll = config.pipeline.busy_poll,
+        method,
+        latitude_deg,
+        height_m = alignment.site.height_m,
+        rate_hz = ?alignment.input.rate_hz,
+        parallel_axes = daemon.pipeline.parallel_axes,
+        busy_poll = daemon.pipeline.busy_poll,
         "alignd starting"
     );
     // Load iceoryx2's global config once, here: the stage threads would otherwise race to do

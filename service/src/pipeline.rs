@@ -48,10 +48,11 @@ use crossbeam::channel::{bounded, Receiver, Sender};
 use sins_align::identification::AxisSnapshot;
 use sins_align::mechanisation::{Epoch, Mechanisation};
 use sins_align::methods::{lockstep, AxisStage, Solver, Stages};
-use sins_align::{build, Estimate, ImuSample, MethodOptions};
+use sins_align::plausibility::{Finding, Monitor};
+use sins_align::{AlignmentConfig, Estimate, ImuSample};
 use tracing::warn;
 
-use crate::ingest::{Counters, RestartCause};
+use sins_align::input::{Counters, RestartCause};
 
 /// What flows between two stages.
 #[derive(Debug, Clone)]
@@ -91,6 +92,8 @@ pub struct Mechanised {
     elapsed_s: f64,
     /// `None` while a multi-sub-sample update is incomplete.
     epoch: Option<Epoch>,
+    /// The plausibility monitor's finding, on the sample where it was made.
+    finding: Option<Finding>,
 }
 
 /// Axes → solve.
@@ -100,6 +103,7 @@ pub struct Identified {
     elapsed_s: f64,
     epoch: Option<Epoch>,
     axes: Option<[AxisSnapshot; 3]>,
+    finding: Option<Finding>,
 }
 
 /// Solve → publish: the answer to one IMU sample.
@@ -111,6 +115,8 @@ pub struct Solved {
     pub elapsed_s: f64,
     /// The current estimate, `None` before the first one (start time) or right after a restart.
     pub estimate: Option<Estimate>,
+    /// The data stopped making physical sense at this sample (`sins_align::plausibility`).
+    pub finding: Option<Finding>,
 }
 
 /// Into the pipeline.
@@ -131,15 +137,13 @@ pub fn send<T>(out: &Sender<T>, msg: T) -> Result<(), Disconnected> {
 /// The method, buildable again for every restart.
 #[derive(Debug, Clone)]
 pub struct Method {
-    /// Method name.
-    pub name: String,
-    /// Options, latitude and height included.
-    pub options: MethodOptions,
+    /// The alignment's configuration (site, sensor, mechanisation, method).
+    pub config: AlignmentConfig,
 }
 
 impl Method {
     fn build(&self) -> anyhow::Result<Stages> {
-        Ok(build(&self.name, &self.options)?)
+        Ok(self.config.build()?)
     }
 }
 
@@ -417,18 +421,27 @@ fn pump<S: Stage>(
     Ok(())
 }
 
-/// Mechanisation stage: IMU samples → b0 epochs.
+/// Mechanisation stage: IMU samples → b0 epochs, watched by the plausibility monitor.
 struct Mechanise {
     method: Method,
     mech: Mechanisation,
+    monitor: Option<Monitor>,
 }
 
 impl Mechanise {
     fn new(method: &Method) -> anyhow::Result<Mechanise> {
+        let stages = method.build()?;
         Ok(Mechanise {
             method: method.clone(),
-            mech: method.build()?.mechanisation,
+            mech: stages.mechanisation,
+            monitor: stages.plausibility,
         })
+    }
+
+    /// A new alignment: fresh mechanisation and monitor.
+    fn reset(&mut self) -> anyhow::Result<()> {
+        *self = Mechanise::new(&self.method)?;
+        Ok(())
     }
 }
 
@@ -445,10 +458,15 @@ impl Stage for Mechanise {
             Msg::Sample(Accepted { id, sample }) => match self.mech.push(&sample) {
                 Ok(epoch) => {
                     let start = self.mech.start_time().unwrap_or(sample.t - sample.dt);
+                    let finding = match (&epoch, &mut self.monitor) {
+                        (Some(e), Some(monitor)) => monitor.observe(e),
+                        _ => None,
+                    };
                     Msg::Sample(Mechanised {
                         id,
                         elapsed_s: sample.t - start,
                         epoch,
+                        finding,
                     })
                 }
                 Err(e) => {
@@ -456,17 +474,18 @@ impl Stage for Mechanise {
                         seq = id.seq,
                         "the mechanisation refused an accepted sample: {e}"
                     );
-                    self.mech = self.method.build()?.mechanisation;
+                    self.reset()?;
                     emit(Msg::Restart(RestartCause::Mechanisation(e)))?;
                     Msg::Sample(Mechanised {
                         id,
                         elapsed_s: 0.0,
                         epoch: None,
+                        finding: None,
                     })
                 }
             },
             Msg::Restart(cause) => {
-                self.mech = self.method.build()?.mechanisation;
+                self.reset()?;
                 Msg::Restart(cause)
             }
             Msg::Status(counters) => Msg::Status(counters),
@@ -623,6 +642,7 @@ fn identified(m: Mechanised, axes: Option<[AxisSnapshot; 3]>) -> Identified {
         elapsed_s: m.elapsed_s,
         epoch: m.epoch,
         axes,
+        finding: m.finding,
     }
 }
 
@@ -659,6 +679,7 @@ impl Stage for Solve {
                     id: s.id,
                     elapsed_s: s.elapsed_s,
                     estimate: self.solver.solve(),
+                    finding: s.finding,
                 })
             }
             Msg::Restart(cause) => {
@@ -703,13 +724,11 @@ mod tests {
     }
 
     fn method(name: &str, subsamples: usize) -> Method {
-        Method {
-            name: name.to_owned(),
-            options: MethodOptions {
-                subsamples,
-                ..MethodOptions::default()
-            },
-        }
+        let mut config = AlignmentConfig::default();
+        config.site.latitude_deg = Some(34.0);
+        config.method = sins_align::MethodConfig::by_name(name).unwrap();
+        config.mechanisation.subsamples = subsamples;
+        Method { config }
     }
 
     /// Runs the pipeline; `restart_at` puts a restart marker before that sample.

@@ -15,28 +15,26 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use hdrhistogram::Histogram;
-use sins_align::attitude::{dcm_to_euler, dcm_to_quat, heading};
 use sins_align::io::recording::{
     AttitudeRecord, AttitudeRecordingWriter, RecordingHeader, Site, Stream,
 };
-use sins_align::lifecycle::{self, AlignedPolicy};
+use sins_align::lifecycle::{AlignedPolicy, Lifecycle};
 use sins_align_client::{
     create_node, monotonic_ns, AlignState, AlignStatus, AttitudePublisher, AttitudeSample,
     ClientError, StatusPublisher,
 };
 use tracing::{error, info, warn};
 
-use crate::ingest::{Counters, Reject, RestartCause};
+use crate::convert::{self, library_state, wire_state};
 use crate::pipeline::{Msg, Output, Sink, Solved};
+use sins_align::input::{Counters, Reject, RestartCause};
 
-/// Builds the attitude answers and tracks the alignment state.
+/// Builds the attitude answers; the state comes from the library's [`Lifecycle`], as the
+/// offline tool's rows do.
 #[derive(Debug, Clone)]
 pub struct Answerer {
     template: AttitudeSample,
-    policy: AlignedPolicy,
-    aligned: bool,
-    fault_pending: bool,
-    state: AlignState,
+    lifecycle: Lifecycle,
     elapsed_s: f64,
 }
 
@@ -47,10 +45,7 @@ impl Answerer {
         template.set_method(method)?;
         Ok(Answerer {
             template,
-            policy,
-            aligned: false,
-            fault_pending: false,
-            state: AlignState::Initialising,
+            lifecycle: Lifecycle::new(policy),
             elapsed_s: 0.0,
         })
     }
@@ -58,14 +53,8 @@ impl Answerer {
     /// The alignment restarts: counts it, forgets `aligned`, and after a fault cause answers
     /// the next sample with state `fault`.
     pub fn restart(&mut self, cause: RestartCause) {
-        self.template.restarts = self.template.restarts.saturating_add(1);
-        self.aligned = false;
-        self.fault_pending = cause.is_fault();
-        self.state = if self.fault_pending {
-            AlignState::Fault
-        } else {
-            AlignState::Initialising
-        };
+        self.lifecycle.restart(cause);
+        self.template.restarts = self.lifecycle.restarts();
         self.elapsed_s = 0.0;
     }
 
@@ -79,59 +68,29 @@ impl Answerer {
             ..self.template
         };
         self.elapsed_s = solved.elapsed_s;
-        let state = match (&solved.estimate, self.fault_pending) {
-            (_, true) => {
-                self.fault_pending = false;
-                AlignState::Fault
-            }
-            (None, false) => AlignState::Initialising,
-            (Some(e), false) => {
-                let state = self.policy.state(Some(e), self.aligned);
-                self.aligned = state == lifecycle::AlignState::Aligned;
-                // As `AttitudeWriter::write` computes the CSV row.
-                let att = dcm_to_euler(&e.c_b_to_n).map(f64::to_degrees);
-                let q = dcm_to_quat(&e.c_b_to_n);
-                let sigma = e.sigma.map(f64::to_degrees);
-                a.pitch_deg = att[0];
-                a.roll_deg = att[1];
-                a.yaw_deg = att[2];
-                a.heading_deg = heading(att[2].to_radians()).to_degrees();
-                a.q_b_n = [q.w, q.i, q.j, q.k];
-                a.sigma_deg = [sigma[0], sigma[1], sigma[2]];
-                wire_state(state)
-            }
-        };
-        a.state = state.into();
-        self.state = state;
+        if let Some(finding) = &solved.finding {
+            warn!(
+                imu_seq = solved.id.seq,
+                "the IMU data do not fit a moored IMU; every answer is `fault` until the alignment restarts: {finding}"
+            );
+            self.lifecycle.implausible();
+        }
+        let state = self.lifecycle.answer(solved.estimate.as_ref());
+        if let Some(e) = &solved.estimate {
+            convert::set_attitude(&mut a, &e.angles());
+        }
+        a.state = wire_state(state).into();
         a
     }
 
     /// The state of the latest answer (or `fault`/`initialising` right after a restart).
     pub fn state(&self) -> AlignState {
-        self.state
+        wire_state(self.lifecycle.state())
     }
 
     /// Restarts so far.
     pub fn restarts(&self) -> u32 {
-        self.template.restarts
-    }
-}
-
-fn wire_state(state: lifecycle::AlignState) -> AlignState {
-    match state {
-        lifecycle::AlignState::Initialising => AlignState::Initialising,
-        lifecycle::AlignState::Coarse => AlignState::Coarse,
-        lifecycle::AlignState::Aligned => AlignState::Aligned,
-        lifecycle::AlignState::Fault => AlignState::Fault,
-    }
-}
-
-fn library_state(state: AlignState) -> lifecycle::AlignState {
-    match state {
-        AlignState::Initialising => lifecycle::AlignState::Initialising,
-        AlignState::Coarse => lifecycle::AlignState::Coarse,
-        AlignState::Aligned => lifecycle::AlignState::Aligned,
-        AlignState::Fault => lifecycle::AlignState::Fault,
+        self.lifecycle.restarts()
     }
 }
 
@@ -562,7 +521,7 @@ mod tests {
         let record = attitude_record(17, &answer, a.state());
         assert_eq!(record.seq, 17);
         assert_eq!(record.imu_seq, 3);
-        assert_eq!(record.state, lifecycle::AlignState::Coarse);
+        assert_eq!(record.state, sins_align::lifecycle::AlignState::Coarse);
         assert_eq!(record.yaw_deg.to_bits(), answer.yaw_deg.to_bits());
         assert_eq!(record.q_b_n, answer.q_b_n);
         assert_eq!(record.method, "pkf");

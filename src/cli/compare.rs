@@ -2,11 +2,11 @@
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use sins_align::earth::{Earth, ARCSEC};
+use sins_align::earth::ARCSEC;
 use sins_align::evaluation::{evaluate_run, RunErrors, Stats};
 use sins_align::limit::limit;
 use sins_align::sim::{Scenario, Simulator};
-use sins_align::{MethodOptions, METHODS};
+use sins_align::{AlignmentConfig, MethodConfig, METHODS};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
@@ -47,17 +47,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         scenario.duration_s = d;
     }
     anyhow::ensure!(a.runs > 0, "--runs must be at least 1");
-    let methods: Vec<&str> = if a.methods.is_empty() {
+    let names: Vec<&str> = if a.methods.is_empty() {
         METHODS.to_vec()
     } else {
         a.methods.iter().map(String::as_str).collect()
     };
-    let opts = MethodOptions {
-        latitude: scenario.latitude_deg.to_radians(),
-        height: scenario.height_m,
-        tn: scenario.duration_s.max(1.0),
-        ..MethodOptions::default()
-    };
+    // The identification methods are normalised to the run's length.
+    let methods = names
+        .iter()
+        .map(|m| Ok(MethodConfig::by_name(m)?.with_tn(scenario.duration_s.max(1.0))))
+        .collect::<Result<Vec<_>, sins_align::methods::MethodError>>()?;
+    let mut config = AlignmentConfig::default();
+    config.site.latitude_deg = Some(scenario.latitude_deg);
+    config.site.height_m = scenario.height_m;
+    let ctx = config.context()?;
     let mut times: Vec<f64> = (1..=(scenario.duration_s / PLOT_STEP_S).floor() as u64)
         .map(|k| k as f64 * PLOT_STEP_S)
         .collect();
@@ -93,7 +96,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                         if r >= a.runs {
                             return Ok(());
                         }
-                        let errs = evaluate_run(&scenario, a.seed + r, &methods, &opts, &times)?;
+                        let errs = evaluate_run(&scenario, a.seed + r, &methods, &ctx, &times)?;
                         results
                             .lock()
                             .expect("no worker panics while holding the lock")
@@ -114,7 +117,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     results.sort_by_key(|r| r.0);
     let runs: Vec<RunErrors> = results.into_iter().map(|r| r.1).collect();
 
-    let earth = Earth::new(opts.latitude, opts.height);
+    let earth = ctx.earth;
     let errors = scenario.errors.to_si();
     let sim = Simulator::new(&scenario, a.seed)?;
     let att0 = sim.truth(0.0);
@@ -146,7 +149,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "| {c:.0} | *limit* | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | | {:.1} | 1.00 |",
             lb[0], lf[0], lb[1], lf[1], lb[2], lf[2], lr[0], lr[1], lr[2]
         );
-        for (m, name) in methods.iter().enumerate() {
+        for (m, name) in names.iter().enumerate() {
             let s = [stats(m, ti, 0), stats(m, ti, 1), stats(m, ti, 2)];
             if s[2].n == 0 {
                 println!("| {c:.0} | {name} | no estimate |");
@@ -169,7 +172,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     if let Some(path) = &a.plot {
-        let curves: Vec<(String, super::plot::Points)> = methods
+        let curves: Vec<(String, super::plot::Points)> = names
             .iter()
             .enumerate()
             .map(|(m, name)| {
@@ -184,7 +187,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .collect();
         let limit_curve: super::plot::Points = times
             .iter()
-            .filter(|&&t| t >= opts.start_s)
+            .filter(|&&t| t >= ctx.start_s)
             .map(|&t| {
                 let l = limit(&earth, &errors, &att0, &sim.truth(t), t).rms / ARCSEC;
                 (t, [l[0], l[1], l[2]])

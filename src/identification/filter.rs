@@ -1,13 +1,14 @@
 //! One axis's parameter filter: recursive least squares (eq. 19), the seed paper's adaptive Kalman
 //! filter whose measurement variance is the recursive innovation variance Λ (eq. 20), or a Kalman
-//! filter that also carries the tilt random walk as a disturbance state with a Sage–Husa R (eq. 21).
+//! filter that also carries the tilt random walk (and the sway band) as disturbance states with a
+//! fixed R; a Sage–Husa R (eq. 21) is available as a gain law.
 
 // Index loops mirror the matrix equations (P H, Φ P Φᵀ) over the active dimension.
 #![allow(clippy::needless_range_loop)]
 
 use super::basis::{Domain, MAX_PARAMS};
 
-/// Parameters plus up to three disturbance states.
+/// Parameters plus up to five disturbance states (three of tilt random walk, two of the sway band).
 const MAX_STATES: usize = MAX_PARAMS + 5;
 /// Disturbance states: tilt walk (≤ 3) and sway oscillator (2).
 const MAX_DIST: usize = 5;
@@ -55,13 +56,22 @@ pub struct Disturbance {
 /// r̈ = −ω0² r − 2ζω0 ṙ + w, with stationary 1σ displacement σ_r. Its states let the filter tell the
 /// latest oscillation from the smooth Earth signal instead of fitting it (§2.3: the sway displacement
 /// is bounded and oscillatory).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    serde::Serialize,
+    serde::Deserialize,
+    documented::DocumentedFields,
+)]
+#[serde(deny_unknown_fields)]
 pub struct SwayBand {
-    /// Centre period 2π/ω0, s.
+    /// s, centre period 2π/ω0 of the band.
     pub period_s: f64,
-    /// Damping ratio ζ ∈ (0, 1): 0.5 spreads the band over roughly 0.6–1.8× the centre period.
+    /// Damping ratio ζ in (0, 1): 0.5 spreads the band over roughly 0.6-1.8x the centre period.
     pub damping: f64,
-    /// Stationary 1σ displacement, m.
+    /// m, stationary 1-sigma displacement.
     pub displacement_m: f64,
 }
 

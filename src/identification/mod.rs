@@ -1,4 +1,4 @@
-//! Apparent-velocity parameter identification (alignment-math.md §5, §6).
+//! Apparent-velocity parameter identification (docs/alignment.md §5, §6).
 //!
 //! Each b0 axis i carries its own linear model z_i(t) = H(t)·X_i (the measurement is that axis of
 //! V^{b0} or P^{b0}) and its own filter. The three axes share nothing mutable: [`AxisFilter`] is a

@@ -3,7 +3,6 @@
 //! time of the sample the row answers (s), status the alignment state.
 
 use super::{FormatError, IoError};
-use crate::attitude::{dcm_to_euler, dcm_to_quat, heading};
 use crate::lifecycle::AlignState;
 use crate::methods::Estimate;
 use std::io::{BufRead, Write};
@@ -39,24 +38,34 @@ impl<W: Write> AttitudeWriter<W> {
 
     /// Writes one estimate at sensor time `t` (s).
     pub fn write(&mut self, t: f64, e: &Estimate, state: AlignState) -> std::io::Result<()> {
-        let att = dcm_to_euler(&e.c_b_to_n).map(f64::to_degrees);
-        let q = dcm_to_quat(&e.c_b_to_n);
-        let s = e.sigma.map(f64::to_degrees);
+        let a = e.angles();
+        let (q, s) = (a.q_b_n, a.sigma_deg);
         writeln!(
             self.w,
             "{t},{},{},{},{},{},{},{},{},{},{},{},{}",
-            att[0],
-            att[1],
-            att[2],
-            heading(att[2].to_radians()).to_degrees(),
-            q.w,
-            q.i,
-            q.j,
-            q.k,
+            a.pitch_deg,
+            a.roll_deg,
+            a.yaw_deg,
+            a.heading_deg,
+            q[0],
+            q[1],
+            q[2],
+            q[3],
             state.as_str(),
             s[0],
             s[1],
             s[2]
+        )
+    }
+
+    /// Writes the `fault` row of a sample at sensor time `t` (s) that has no estimate (the answer
+    /// after a restart caused by a fault): NaN angles, quaternion and σ, as `alignd` answers it.
+    pub fn write_fault(&mut self, t: f64) -> std::io::Result<()> {
+        let nan = f64::NAN;
+        writeln!(
+            self.w,
+            "{t},{nan},{nan},{nan},{nan},{nan},{nan},{nan},{nan},{},{nan},{nan},{nan}",
+            AlignState::Fault.as_str()
         )
     }
 

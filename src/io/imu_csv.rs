@@ -3,32 +3,75 @@
 //! Optional lines starting with `#`, then a header matched by column name (other columns are ignored):
 //! `t,dtx,dty,dtz,dvx,dvy,dvz` (increments in rad and m/s over the interval ending at t, s) or
 //! `t,gx,gy,gz,ax,ay,az` (rates in rad/s and specific force in m/s²). Body frame Right-Forward-Up.
-//! The interval of a row is its time minus the previous row's; the first row takes the second's interval.
+//! A UTF-8 byte-order mark and CRLF line ends are accepted. A comment before the header may carry
+//! the site and rate as `key=value` words: `latitude_deg=34 height_m=0 rate_hz=200`.
+//!
+//! The reader yields each row as the record a sensor stream would carry ([`ImuRecord`]: `seq` the
+//! row's index from 0, `t_ns` its time to the nanosecond, `dt_ns` its interval), and judges
+//! nothing but the syntax: non-finite cells, repeated or backward times and holes are passed on
+//! for the input policy (`sins_align::input`) to count, exactly as when the file is streamed. The
+//! interval of a row is its time minus the latest time before it when that step is at most 1.5×
+//! the previous interval (the first row takes the second's); otherwise (a hole, a repeated or a
+//! backward time) the row keeps the previous interval and its time tells the policy what happened.
 
 use super::{FormatError, IoError};
 use crate::imu::{ImuSample, SampleKind};
-use nalgebra::Vector3;
+use crate::io::recording::ImuRecord;
 use std::io::{BufRead, Write};
 
 const INCREMENT_COLUMNS: [&str; 7] = ["t", "dtx", "dty", "dtz", "dvx", "dvy", "dvz"];
 const RATE_COLUMNS: [&str; 7] = ["t", "gx", "gy", "gz", "ax", "ay", "az"];
 
-/// A parsed row: (line, t, gyro, accel).
-type Row = (usize, f64, Vector3<f64>, Vector3<f64>);
+/// A parsed row: (line, t_ns, gyro, accel).
+type Row = (usize, u64, [f64; 3], [f64; 3]);
 
-/// Streaming reader of the IMU CSV: yields samples in file order, or the first error with its line.
+/// What the comments before the header say about the recording.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CsvMetadata {
+    /// `latitude_deg=` in a comment, deg.
+    pub latitude_deg: Option<f64>,
+    /// `height_m=`, m.
+    pub height_m: Option<f64>,
+    /// `rate_hz=`, Hz.
+    pub rate_hz: Option<f64>,
+}
+
+impl CsvMetadata {
+    /// Takes the `key=value` words of one comment line.
+    fn read_comment(&mut self, comment: &str) {
+        for word in comment.split_whitespace() {
+            let Some((key, value)) = word.split_once('=') else {
+                continue;
+            };
+            let Ok(value) = value.trim_end_matches(',').parse::<f64>() else {
+                continue;
+            };
+            match key {
+                "latitude_deg" => self.latitude_deg = Some(value),
+                "height_m" => self.height_m = Some(value),
+                "rate_hz" => self.rate_hz = Some(value),
+                _ => {}
+            }
+        }
+    }
+}
+
+/// Streaming reader of the IMU CSV: yields records in file order, or the first syntax error with its line.
 pub struct ImuCsvReader<R: BufRead> {
     lines: std::io::Lines<R>,
     line_no: usize,
     kind: SampleKind,
+    metadata: CsvMetadata,
     /// Index of each of the 7 wanted columns in a row.
     index: [usize; 7],
     names: [&'static str; 7],
     width: usize,
-    /// A parsed row waiting for its interval: (line, t, gyro, accel).
+    /// A parsed row waiting to be yielded (the second row, read to give the first its interval).
     held: Option<Row>,
-    /// Time of the previous row, s.
-    last: Option<f64>,
+    /// Latest time so far and the interval of the previous row, ns.
+    latest: Option<(u64, u64)>,
+    /// Rows yielded.
+    seq: u64,
     failed: bool,
 }
 
@@ -37,15 +80,23 @@ impl<R: BufRead> ImuCsvReader<R> {
     pub fn new(reader: R) -> Result<Self, IoError> {
         let mut lines = reader.lines();
         let mut line_no = 0;
+        let mut metadata = CsvMetadata::default();
         let header = loop {
             line_no += 1;
             match lines.next() {
                 None => return Err(format_error(line_no, None, "no header line").into()),
                 Some(line) => {
                     let line = line?;
+                    let line = if line_no == 1 {
+                        line.strip_prefix('\u{feff}').unwrap_or(&line).to_owned()
+                    } else {
+                        line
+                    };
                     let trimmed = line.trim();
-                    if !(trimmed.is_empty() || trimmed.starts_with('#')) {
-                        break line;
+                    if let Some(comment) = trimmed.strip_prefix('#') {
+                        metadata.read_comment(comment);
+                    } else if !trimmed.is_empty() {
+                        break trimmed.to_owned();
                     }
                 }
             }
@@ -74,11 +125,13 @@ impl<R: BufRead> ImuCsvReader<R> {
             lines,
             line_no,
             kind,
+            metadata,
             index,
             names,
             width: cols.len(),
             held: None,
-            last: None,
+            latest: None,
+            seq: 0,
             failed: false,
         })
     }
@@ -86,6 +139,11 @@ impl<R: BufRead> ImuCsvReader<R> {
     /// Rates or increments.
     pub fn kind(&self) -> SampleKind {
         self.kind
+    }
+
+    /// The site and rate the comments carry.
+    pub fn metadata(&self) -> CsvMetadata {
+        self.metadata
     }
 
     fn next_row(&mut self) -> Option<Result<Row, IoError>> {
@@ -108,49 +166,57 @@ impl<R: BufRead> ImuCsvReader<R> {
             for k in 0..7 {
                 let text = fields[self.index[k]];
                 match text.parse::<f64>() {
-                    Ok(x) if x.is_finite() => v[k] = x,
+                    // Non-finite values are the input policy's to count (as on the wire); a
+                    // time must be one.
+                    Ok(x) if k > 0 || x.is_finite() => v[k] = x,
                     _ => {
-                        let msg = format!("'{text}' is not a finite number");
+                        let msg = format!(
+                            "'{text}' is not a {}number",
+                            if k == 0 { "finite " } else { "" }
+                        );
                         return Some(Err(
                             format_error(self.line_no, Some(self.names[k]), &msg).into()
                         ));
                     }
                 }
             }
+            let Some(t_ns) = to_ns(v[0]) else {
+                let msg = format!("time {} s is not in [0, 1.8e10] s", v[0]);
+                return Some(Err(format_error(self.line_no, Some("t"), &msg).into()));
+            };
             return Some(Ok((
                 self.line_no,
-                v[0],
-                Vector3::new(v[1], v[2], v[3]),
-                Vector3::new(v[4], v[5], v[6]),
+                t_ns,
+                [v[1], v[2], v[3]],
+                [v[4], v[5], v[6]],
             )));
         }
     }
 
-    /// The sample ending at `t` (s) after `previous` (s): times are taken to the nanosecond, the way a
-    /// sensor stream carries them (`t_ns`, `dt_ns`), so a file aligned offline and the same file
-    /// replayed through the daemon are the same numbers.
-    fn sample(&self, t: f64, previous: f64, gyro: Vector3<f64>, accel: Vector3<f64>) -> ImuSample {
-        let (t_ns, prev_ns) = (to_ns(t), to_ns(previous));
-        ImuSample {
-            t: t_ns / 1e9,
-            dt: (t_ns - prev_ns) / 1e9,
+    fn record(&mut self, row: &Row, dt_ns: u64) -> ImuRecord {
+        let seq = self.seq;
+        self.seq += 1;
+        ImuRecord {
+            seq,
+            t_ns: row.1,
+            dt_ns,
             kind: self.kind,
-            gyro,
-            accel,
+            gyro: row.2,
+            accel: row.3,
         }
     }
 }
 
 impl<R: BufRead> Iterator for ImuCsvReader<R> {
-    type Item = Result<ImuSample, IoError>;
+    type Item = Result<ImuRecord, IoError>;
 
     fn next(&mut self) -> Option<Self::Item> {
         if self.failed {
             return None;
         }
         let result = (|| {
-            if self.last.is_none() {
-                // First row: hold it until the second gives the interval.
+            let Some((latest, interval)) = self.latest else {
+                // First row: its interval is the second's.
                 let first = match self.next_row()? {
                     Ok(r) => r,
                     Err(e) => return Some(Err(e)),
@@ -167,21 +233,23 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
                     Some(Err(e)) => return Some(Err(e)),
                     Some(Ok(r)) => r,
                 };
-                if to_ns(second.1) <= to_ns(first.1) {
+                if second.1 <= first.1 {
                     return Some(Err(format_error(
                         second.0,
                         Some("t"),
-                        &format!("time {} does not advance past {}", second.1, first.1),
+                        &format!(
+                            "time {} s does not advance past the first row's {} s, so the file has no sample interval",
+                            second.1 as f64 / 1e9,
+                            first.1 as f64 / 1e9
+                        ),
                     )
                     .into()));
                 }
-                // The first row takes the second's interval.
-                let before_first = first.1 - (to_ns(second.1) - to_ns(first.1)) / 1e9;
-                let sample = self.sample(first.1, before_first, first.2, first.3);
+                let interval = second.1 - first.1;
+                self.latest = Some((first.1, interval));
                 self.held = Some(second);
-                self.last = Some(first.1);
-                return Some(Ok(sample));
-            }
+                return Some(Ok(self.record(&first, interval)));
+            };
             let row = match self.held.take() {
                 Some(r) => r,
                 None => match self.next_row()? {
@@ -189,17 +257,14 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
                     Err(e) => return Some(Err(e)),
                 },
             };
-            let prev_t = self.last?;
-            if to_ns(row.1) <= to_ns(prev_t) {
-                return Some(Err(format_error(
-                    row.0,
-                    Some("t"),
-                    &format!("time {} does not advance past {prev_t}", row.1),
-                )
-                .into()));
-            }
-            self.last = Some(row.1);
-            Some(Ok(self.sample(row.1, prev_t, row.2, row.3)))
+            let step = row.1.saturating_sub(latest);
+            let dt_ns = if step > 0 && step as f64 <= 1.5 * interval as f64 {
+                step
+            } else {
+                interval
+            };
+            self.latest = Some((latest.max(row.1), dt_ns));
+            Some(Ok(self.record(&row, dt_ns)))
         })();
         if matches!(result, Some(Err(_))) {
             self.failed = true;
@@ -208,9 +273,13 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
     }
 }
 
-/// Seconds to whole nanoseconds (as f64, exact below 2^53 ns ≈ 104 days).
-fn to_ns(t: f64) -> f64 {
-    (t * 1e9).round()
+/// Seconds to whole nanoseconds, `(t * 1e9).round()`, for a time in [0, 2^64) ns.
+pub fn to_ns(t: f64) -> Option<u64> {
+    let ns = (t * 1e9).round();
+    // 2^64 as f64 is exact; every f64 below it converts without saturation.
+    (0.0..18_446_744_073_709_551_616.0)
+        .contains(&ns)
+        .then_some(ns as u64)
 }
 
 fn format_error(line: usize, column: Option<&str>, message: &str) -> FormatError {
@@ -251,8 +320,9 @@ pub fn write_imu_csv<W: Write>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
 
-    fn read(text: &str) -> Result<Vec<ImuSample>, IoError> {
+    fn read(text: &str) -> Result<Vec<ImuRecord>, IoError> {
         ImuCsvReader::new(text.as_bytes())?.collect()
     }
 
@@ -262,19 +332,60 @@ mod tests {
         let s = read(text).unwrap();
         assert_eq!(s.len(), 2);
         assert_eq!(s[0].kind, SampleKind::Increment);
-        assert_eq!(s[1].gyro, Vector3::new(4.0, 5.0, 6.0));
-        assert_eq!(s[1].accel, Vector3::new(1.0, 2.0, 3.0));
-        assert_eq!((s[0].t, s[0].dt, s[1].t, s[1].dt), (0.01, 0.01, 0.02, 0.01));
+        assert_eq!(s[1].gyro, [4.0, 5.0, 6.0]);
+        assert_eq!(s[1].accel, [1.0, 2.0, 3.0]);
+        assert_eq!(
+            [
+                (s[0].seq, s[0].t_ns, s[0].dt_ns),
+                (s[1].seq, s[1].t_ns, s[1].dt_ns)
+            ],
+            [(0, 10_000_000, 10_000_000), (1, 20_000_000, 10_000_000)]
+        );
+        let sample = s[1].to_sample().unwrap();
+        assert_eq!((sample.t, sample.dt), (0.02, 0.01));
     }
 
     #[test]
-    fn reads_rates() {
-        let s = read(
-            "t,gx,gy,gz,ax,ay,az\n0.005,0,0,0,0,0,9.8\n0.010,0,0,0,0,0,9.8\n0.015,0,0,0,0,0,9.8\n",
-        )
-        .unwrap();
+    fn reads_rates_a_byte_order_mark_crlf_and_the_site_in_a_comment() {
+        let text = "\u{feff}# sim\r\n# latitude_deg=-33.5 height_m=12 rate_hz=200\r\nt,gx,gy,gz,ax,ay,az\r\n0.005,0,0,0,0,0,9.8\r\n0.010,0,0,0,0,0,9.8\r\n0.015,0,0,0,0,0,9.8\r\n";
+        let reader = ImuCsvReader::new(text.as_bytes()).unwrap();
+        assert_eq!(
+            reader.metadata(),
+            CsvMetadata {
+                latitude_deg: Some(-33.5),
+                height_m: Some(12.0),
+                rate_hz: Some(200.0)
+            }
+        );
+        let s: Vec<_> = reader.collect::<Result<_, _>>().unwrap();
         assert_eq!(s.len(), 3);
         assert_eq!(s[2].kind, SampleKind::Rate);
+        assert_eq!(s[2].accel[2], 9.8);
+    }
+
+    #[test]
+    fn dirty_rows_are_passed_on_for_the_input_policy() {
+        // A NaN cell, a repeated time, a backward time, a hole of 1 h.
+        let s = read(
+            "t,dtx,dty,dtz,dvx,dvy,dvz\n0.005,0,0,0,0,0,0\n0.010,NaN,0,0,0,0,0\n0.010,0,0,0,0,0,0\n0.001,0,0,0,0,0,0\n0.015,0,0,0,0,0,0\n3600.015,inf,0,0,0,0,0\n3600.020,0,0,0,0,0,0\n",
+        )
+        .unwrap();
+        let times: Vec<(u64, u64, u64)> = s.iter().map(|r| (r.seq, r.t_ns, r.dt_ns)).collect();
+        const DT: u64 = 5_000_000;
+        assert_eq!(
+            times,
+            [
+                (0, DT, DT),
+                (1, 2 * DT, DT),
+                (2, 2 * DT, DT),
+                (3, 1_000_000, DT),
+                (4, 3 * DT, DT),
+                (5, 3_600_015_000_000, DT),
+                (6, 3_600_020_000_000, DT),
+            ]
+        );
+        assert!(s[1].gyro[0].is_nan());
+        assert_eq!(s[5].gyro[0], f64::INFINITY);
     }
 
     #[test]
@@ -283,27 +394,28 @@ mod tests {
             .unwrap_err();
         assert_eq!(
             err.to_string(),
-            "line 4, column 'dty': 'abc' is not a finite number"
+            "line 4, column 'dty': 'abc' is not a number"
         );
         let err = read("t,dtx,dty,dtz,dvx,dvy,dvz\n0.01,0,0,0,0,0,0\n0.02,0,0\n").unwrap_err();
         assert_eq!(err.to_string(), "line 3: expected 7 fields, found 3");
-        let err = read(
-            "t,dtx,dty,dtz,dvx,dvy,dvz\n0.01,0,0,0,0,0,0\n0.02,0,0,0,0,0,0\n0.02,0,0,0,0,0,0\n",
-        )
-        .unwrap_err();
+        let err =
+            read("t,dtx,dty,dtz,dvx,dvy,dvz\n0.02,0,0,0,0,0,0\n0.02,0,0,0,0,0,0\n").unwrap_err();
         assert!(
             err.to_string()
-                .starts_with("line 4, column 't': time 0.02 does not advance"),
+                .starts_with("line 3, column 't': time 0.02 s does not advance"),
             "{err}"
         );
         let err = read("t,x,y\n1,2,3\n").unwrap_err();
         assert!(err.to_string().starts_with("line 1: header"), "{err}");
         let err =
-            read("t,dtx,dty,dtz,dvx,dvy,dvz\n0.01,NaN,0,0,0,0,0\n0.02,0,0,0,0,0,0\n").unwrap_err();
+            read("t,dtx,dty,dtz,dvx,dvy,dvz\nNaN,0,0,0,0,0,0\n0.02,0,0,0,0,0,0\n").unwrap_err();
         assert_eq!(
             err.to_string(),
-            "line 2, column 'dtx': 'NaN' is not a finite number"
+            "line 2, column 't': 'NaN' is not a finite number"
         );
+        let err =
+            read("t,dtx,dty,dtz,dvx,dvy,dvz\n-1,0,0,0,0,0,0\n0.02,0,0,0,0,0,0\n").unwrap_err();
+        assert!(err.to_string().contains("time -1 s is not in"), "{err}");
     }
 
     #[test]
@@ -327,6 +439,7 @@ mod tests {
         .unwrap();
         let back = read(std::str::from_utf8(&buf).unwrap()).unwrap();
         for (a, b) in samples.iter().zip(&back) {
+            let b = b.to_sample().unwrap();
             assert_eq!((a.t, a.gyro, a.accel), (b.t, b.gyro, b.accel));
         }
     }

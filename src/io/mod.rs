@@ -7,7 +7,7 @@ pub mod recording;
 mod truth_csv;
 
 pub use attitude_csv::{read_attitude_csv, AttitudeRow, AttitudeWriter};
-pub use imu_csv::{write_imu_csv, ImuCsvReader};
+pub use imu_csv::{to_ns, write_imu_csv, CsvMetadata, ImuCsvReader};
 pub use truth_csv::{read_truth_csv, write_truth_csv};
 
 /// A malformed input, located by line (1-based) and column.

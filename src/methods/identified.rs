@@ -1,7 +1,7 @@
 //! Identification methods: per-axis parameter filters, then TRIAD on the reconstructed dual vector.
-//! `rls`, `akf` and `pkf` are configurations of this one solver.
+//! `rls`, `akf` and `pkf` (each in its own file, with its own configuration) are configurations of
+//! this one solver.
 
-use super::MethodOptions;
 use super::{estimate_from, Estimate, Solver};
 use crate::earth::Earth;
 use crate::identification::{
@@ -27,61 +27,6 @@ pub struct IdentificationConfig {
     pub interval_s: f64,
     /// Heading from the rotation-constrained fusion of the three axes (exact models only).
     pub fused: bool,
-}
-
-impl IdentificationConfig {
-    /// `rls`: the RLS predecessor (§6.1): power basis [τ, τ², τ³] in velocity, fixed R, t1 = t2/2.
-    pub fn rls(tn: f64) -> Self {
-        IdentificationConfig {
-            name: "rls",
-            model: Model::PolyVelocity { tn },
-            law: NoiseLaw::Fixed { r: 1.0 },
-            first: FirstVector::Half,
-            disturbance: None,
-            interval_s: 0.0,
-            fused: false,
-        }
-    }
-
-    /// `akf`: the seed paper's method as reconstructed (§6.2): the same model, gain with the recursive
-    /// innovation variance Λ in place of R, first vector at the initial time (or t2/2).
-    pub fn akf(tn: f64, lambda0: f64, first: FirstVector) -> Self {
-        IdentificationConfig {
-            name: "akf",
-            model: Model::PolyVelocity { tn },
-            law: NoiseLaw::Adaptive {
-                lambda0,
-                fading: 1.0,
-            },
-            first,
-            disturbance: None,
-            interval_s: 0.0,
-            fused: false,
-        }
-    }
-
-    /// `pkf` (our variant): a Kalman filter on apparent POSITION with the exact trigonometric basis and
-    /// the sway offset terms (eq. 16), the tilt random walk of C_b^{b0} as disturbance states (from the
-    /// gyro ARW and accelerometer VRW), the linear sway as a band-pass disturbance (`pkf_sway`), a fixed
-    /// white variance `pkf_r` (m²) for what neither models,
-    /// measurement updates every `pkf_interval_s`, the heading from the rotation-constrained fusion of the
-    /// three axes, and the level from the modelled specific force at the current time.
-    pub fn pkf(opts: &MethodOptions, g: f64) -> Self {
-        IdentificationConfig {
-            name: "pkf",
-            model: Model::TrigPosition { tn: opts.tn },
-            law: NoiseLaw::Fixed { r: opts.pkf_r },
-            first: FirstVector::Current,
-            disturbance: Some(Disturbance {
-                arw: opts.noise.arw,
-                vrw: opts.noise.vrw,
-                g,
-                sway: opts.pkf_sway,
-            }),
-            interval_s: opts.pkf_interval_s,
-            fused: true,
-        }
-    }
 }
 
 /// Stage 3 of an identification method: keeps the latest epoch and axis snapshots.

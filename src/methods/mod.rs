@@ -7,20 +7,25 @@
 //!
 //! [`Stages`] composes them in order and is the [`Aligner`] used offline.
 
+mod akf;
 mod identified;
 mod oba;
+mod pkf;
+mod rls;
 mod trad;
 
+pub use akf::AkfConfig;
 pub use identified::{IdentificationConfig, Identified};
-pub use oba::Oba;
-pub use trad::Traditional;
+pub use oba::{Oba, ObaConfig};
+pub use pkf::PkfConfig;
+pub use rls::RlsConfig;
+pub use trad::{TradConfig, Traditional};
 
 use crate::earth::{Earth, OMEGA_IE};
-use crate::identification::{
-    AxisFilter, AxisSnapshot, Disturbance, Domain, FirstVector, Model, SwayBand,
-};
+use crate::identification::{AxisFilter, AxisSnapshot, Disturbance, Domain, Model};
 use crate::imu::{ImuSample, SampleError};
 use crate::mechanisation::{Epoch, Mechanisation, SubsampleError};
+use crate::plausibility::{Finding, Monitor};
 use nalgebra::{Matrix3, Vector3};
 
 /// An attitude estimate.
@@ -36,6 +41,13 @@ pub struct Estimate {
     pub c_b_to_n0: Matrix3<f64>,
     /// 1σ uncertainty of [pitch, roll, yaw], rad (see each method for what it means).
     pub sigma: Vector3<f64>,
+}
+
+impl Estimate {
+    /// The current attitude as the tools report it.
+    pub fn angles(&self) -> crate::attitude::Angles {
+        crate::attitude::Angles::new(&self.c_b_to_n, &self.sigma)
+    }
 }
 
 /// An alignment method: push samples, read the current estimate.
@@ -121,14 +133,23 @@ pub fn lockstep(updates: [Option<AxisSnapshot>; 3]) -> Option<[AxisSnapshot; 3]>
     }
 }
 
-/// A method's three stages, composed in order.
+/// A method's three stages, composed in order, and the plausibility monitor on the epochs.
 pub struct Stages {
     /// Stage 1.
     pub mechanisation: Mechanisation,
+    /// Whole-record physical checks on every epoch (set by `AlignmentConfig::build`).
+    pub plausibility: Option<Monitor>,
     /// Stage 2: three axes for identification methods, `None` for direct methods.
     pub axes: Option<[AxisStage; 3]>,
     /// Stage 3.
     pub solver: Box<dyn Solver>,
+}
+
+impl Stages {
+    /// What the plausibility monitor found, if anything (sticky until the method is rebuilt).
+    pub fn finding(&self) -> Option<&Finding> {
+        self.plausibility.as_ref()?.finding()
+    }
 }
 
 impl Aligner for Stages {
@@ -138,6 +159,9 @@ impl Aligner for Stages {
 
     fn push(&mut self, sample: &ImuSample) -> Result<(), SampleError> {
         if let Some(epoch) = self.mechanisation.push(sample)? {
+            if let Some(monitor) = &mut self.plausibility {
+                monitor.observe(&epoch);
+            }
             let snaps = self.axes.as_mut().and_then(|a| {
                 lockstep([
                     a[0].update(&epoch),
@@ -164,68 +188,38 @@ pub struct SensorNoise {
     pub vrw: f64,
 }
 
-/// Everything a method needs besides the samples.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default)]
-pub struct MethodOptions {
-    /// Latitude, rad.
-    pub latitude: f64,
-    /// Height, m.
-    pub height: f64,
+/// What every method needs besides its own configuration: the site, the sensor, the mechanisation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Context {
+    /// The site.
+    pub earth: Earth,
+    /// Sensor white noise: the σ of `trad` and `oba`, the tilt random-walk model of `pkf`.
+    pub noise: SensorNoise,
     /// Sub-samples per mechanisation update (1–5).
     pub subsamples: usize,
     /// No estimate before this time since t0, s (PSINS: 5 s).
     pub start_s: f64,
-    /// Normalising time T_n of the identification models, s (the planned alignment length).
-    pub tn: f64,
-    /// `trad` and `oba`: fit velocities or positions.
-    pub domain: Domain,
-    /// `akf`: where the first reconstructed vector is taken.
-    pub akf_first: FirstVector,
-    /// `akf`: initial Λ.
-    pub akf_lambda0: f64,
-    /// Sensor noise: the σ of `trad` and `oba`, and the tilt random-walk model of `pkf`.
-    pub noise: SensorNoise,
-    /// `pkf`: white measurement variance of P^{b0} (unmodelled sway displacement), m².
-    pub pkf_r: f64,
-    /// `pkf`: measurement-update interval of its axis filters, s.
-    pub pkf_interval_s: f64,
-    /// `pkf`: the mooring's linear sway band (None: not modelled).
-    pub pkf_sway: Option<SwayBand>,
 }
 
-impl Default for MethodOptions {
+/// `[method]`: the method and its own configuration. In a file: `name = "pkf"` (the default when
+/// absent) followed by that method's keys; unknown keys are errors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MethodConfig {
+    /// See [`TradConfig`].
+    Trad(TradConfig),
+    /// See [`RlsConfig`].
+    Rls(RlsConfig),
+    /// See [`AkfConfig`].
+    Akf(AkfConfig),
+    /// See [`ObaConfig`].
+    Oba(ObaConfig),
+    /// See [`PkfConfig`].
+    Pkf(PkfConfig),
+}
+
+impl Default for MethodConfig {
     fn default() -> Self {
-        MethodOptions {
-            latitude: 34f64.to_radians(),
-            height: 0.0,
-            subsamples: 1,
-            start_s: 5.0,
-            tn: 600.0,
-            domain: Domain::Velocity,
-            akf_first: FirstVector::Initial,
-            akf_lambda0: 1.0,
-            noise: SensorNoise {
-                arw: 0.001 * crate::earth::DPSH,
-                vrw: 10.0 * crate::earth::UGPSHZ,
-            },
-            pkf_r: 0.01,
-            pkf_interval_s: 1.0,
-            // Centre of the typical 5–15 s mooring band, damped broadly (ζ = 0.7) so the band is not a
-            // guess at one period; 0.1 m displacement. Sensitivity: README, "Accuracy".
-            pkf_sway: Some(SwayBand {
-                period_s: 8.0,
-                damping: 0.7,
-                displacement_m: 0.1,
-            }),
-        }
-    }
-}
-
-impl MethodOptions {
-    /// The site.
-    pub fn earth(&self) -> Earth {
-        Earth::new(self.latitude, self.height)
+        MethodConfig::Pkf(PkfConfig::default())
     }
 }
 
@@ -249,58 +243,145 @@ pub const METHODS: &[&str] = &["trad", "rls", "akf", "oba", "pkf"];
 /// The method the tools use unless told otherwise.
 pub const DEFAULT_METHOD: &str = "pkf";
 
-/// Builds a method by name.
-pub fn build(name: &str, opts: &MethodOptions) -> Result<Stages, MethodError> {
-    if !(opts.tn > 0.0
-        && opts.start_s >= 0.0
-        && opts.latitude.abs() < 89f64.to_radians()
-        && opts.pkf_r > 0.0
-        && opts.pkf_interval_s >= 0.0
-        && opts.noise.arw >= 0.0
-        && opts.noise.vrw >= 0.0
-        && opts.pkf_sway.is_none_or(|b| {
-            b.period_s > 0.0 && b.damping > 0.0 && b.damping < 1.0 && b.displacement_m > 0.0
-        }))
-    {
-        return Err(MethodError::Invalid(format!(
-            "need tn > 0, start_s >= 0, |latitude| < 89°, pkf_r > 0, pkf_interval_s >= 0, noise >= 0, sway period > 0, 0 < damping < 1, displacement > 0; got {opts:?}"
-        )));
+impl MethodConfig {
+    /// The method `name` with its defaults.
+    pub fn by_name(name: &str) -> Result<MethodConfig, MethodError> {
+        Ok(match name {
+            "trad" => MethodConfig::Trad(TradConfig::default()),
+            "rls" => MethodConfig::Rls(RlsConfig::default()),
+            "akf" => MethodConfig::Akf(AkfConfig::default()),
+            "oba" => MethodConfig::Oba(ObaConfig::default()),
+            "pkf" => MethodConfig::Pkf(PkfConfig::default()),
+            other => return Err(MethodError::Unknown(other.to_string())),
+        })
     }
-    let mechanisation = Mechanisation::new(opts.subsamples)?;
-    let earth = opts.earth();
-    let identified = |config: IdentificationConfig| {
-        let axes = [0, 1, 2].map(|i| AxisStage::new(i, &config, &earth));
-        let solver: Box<dyn Solver> = Box::new(Identified::new(config, earth, opts.start_s));
-        (Some(axes), solver)
-    };
-    let (axes, solver) = match name {
-        "trad" => (
-            None,
-            Box::new(Traditional::new(
-                earth,
-                opts.domain,
-                opts.start_s,
-                opts.noise,
-            )) as Box<dyn Solver>,
-        ),
-        "oba" => (
-            None,
-            Box::new(Oba::new(earth, opts.domain, opts.start_s, opts.noise)) as Box<dyn Solver>,
-        ),
-        "rls" => identified(IdentificationConfig::rls(opts.tn)),
-        "akf" => identified(IdentificationConfig::akf(
-            opts.tn,
-            opts.akf_lambda0,
-            opts.akf_first,
-        )),
-        "pkf" => identified(IdentificationConfig::pkf(opts, earth.g)),
-        other => return Err(MethodError::Unknown(other.to_string())),
-    };
-    Ok(Stages {
-        mechanisation,
-        axes,
-        solver,
-    })
+
+    /// The method's name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            MethodConfig::Trad(_) => "trad",
+            MethodConfig::Rls(_) => "rls",
+            MethodConfig::Akf(_) => "akf",
+            MethodConfig::Oba(_) => "oba",
+            MethodConfig::Pkf(_) => "pkf",
+        }
+    }
+
+    /// The same method with normalising time `tn` (s), for the methods that have one.
+    pub fn with_tn(mut self, tn: f64) -> MethodConfig {
+        match &mut self {
+            MethodConfig::Rls(c) => c.tn = tn,
+            MethodConfig::Akf(c) => c.tn = tn,
+            MethodConfig::Pkf(c) => c.tn = tn,
+            MethodConfig::Trad(_) | MethodConfig::Oba(_) => {}
+        }
+        self
+    }
+
+    /// The method's keys as a TOML table (without `name`).
+    fn keys(&self) -> Result<toml::Table, toml::ser::Error> {
+        match self {
+            MethodConfig::Trad(c) => toml::Table::try_from(c),
+            MethodConfig::Rls(c) => toml::Table::try_from(c),
+            MethodConfig::Akf(c) => toml::Table::try_from(c),
+            MethodConfig::Oba(c) => toml::Table::try_from(c),
+            MethodConfig::Pkf(c) => toml::Table::try_from(c),
+        }
+    }
+
+    /// The documentation of the method's key `key` (doc comments of its configuration struct).
+    pub fn key_doc(&self, key: &str) -> Option<&'static str> {
+        use documented::DocumentedFields;
+        match self {
+            MethodConfig::Trad(_) => TradConfig::get_field_docs(key).ok(),
+            MethodConfig::Rls(_) => RlsConfig::get_field_docs(key).ok(),
+            MethodConfig::Akf(_) => AkfConfig::get_field_docs(key).ok(),
+            MethodConfig::Oba(_) => ObaConfig::get_field_docs(key).ok(),
+            MethodConfig::Pkf(_) => PkfConfig::get_field_docs(key).ok(),
+        }
+    }
+
+    /// The method's stages for `ctx` (checks the method's own values).
+    pub fn build(&self, ctx: &Context) -> Result<Stages, MethodError> {
+        let tn = match self {
+            MethodConfig::Rls(c) => Some(c.tn),
+            MethodConfig::Akf(c) => Some(c.tn),
+            MethodConfig::Pkf(c) => Some(c.tn),
+            MethodConfig::Trad(_) | MethodConfig::Oba(_) => None,
+        };
+        if let Some(Err(e)) = tn.map(|tn| crate::ranges::TN_S.check(tn)) {
+            return Err(MethodError::Invalid(format!("method.tn: {e}")));
+        }
+        if let MethodConfig::Akf(c) = self {
+            if !(c.lambda0 > 0.0 && c.lambda0.is_finite()) {
+                return Err(MethodError::Invalid(format!(
+                    "method.lambda0 = {} must be positive",
+                    c.lambda0
+                )));
+            }
+        }
+        if let MethodConfig::Pkf(c) = self {
+            if let Some(e) = c.invalid() {
+                return Err(MethodError::Invalid(e));
+            }
+        }
+        let mechanisation = Mechanisation::new(ctx.subsamples)?;
+        let identified = |config: IdentificationConfig| {
+            let axes = [0, 1, 2].map(|i| AxisStage::new(i, &config, &ctx.earth));
+            let solver: Box<dyn Solver> = Box::new(Identified::new(config, ctx.earth, ctx.start_s));
+            (Some(axes), solver)
+        };
+        let (axes, solver) = match self {
+            MethodConfig::Trad(c) => (None, Box::new(c.solver(ctx)) as Box<dyn Solver>),
+            MethodConfig::Oba(c) => (None, Box::new(c.solver(ctx)) as Box<dyn Solver>),
+            MethodConfig::Rls(c) => identified(c.identification(ctx)),
+            MethodConfig::Akf(c) => identified(c.identification(ctx)),
+            MethodConfig::Pkf(c) => identified(c.identification(ctx)),
+        };
+        Ok(Stages {
+            mechanisation,
+            plausibility: None,
+            axes,
+            solver,
+        })
+    }
+}
+
+impl serde::Serialize for MethodConfig {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut table = toml::Table::new();
+        table.insert("name".into(), toml::Value::String(self.name().into()));
+        table.extend(self.keys().map_err(serde::ser::Error::custom)?);
+        table.serialize(serializer)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for MethodConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let mut table = toml::Table::deserialize(deserializer)?;
+        let name = match table.remove("name") {
+            None => DEFAULT_METHOD.to_owned(),
+            Some(toml::Value::String(name)) => name,
+            Some(other) => {
+                return Err(D::Error::custom(format!(
+                    "method.name must be a string, found {other}"
+                )))
+            }
+        };
+        let keys = toml::Value::Table(table);
+        let context = |e: toml::de::Error| {
+            D::Error::custom(format!("[method] name = \"{name}\": {}", e.message()))
+        };
+        Ok(match name.as_str() {
+            "trad" => MethodConfig::Trad(keys.try_into().map_err(context)?),
+            "rls" => MethodConfig::Rls(keys.try_into().map_err(context)?),
+            "akf" => MethodConfig::Akf(keys.try_into().map_err(context)?),
+            "oba" => MethodConfig::Oba(keys.try_into().map_err(context)?),
+            "pkf" => MethodConfig::Pkf(keys.try_into().map_err(context)?),
+            other => return Err(D::Error::custom(MethodError::Unknown(other.to_owned()))),
+        })
+    }
 }
 
 /// C_b^n(t) = C_{i0}^n(t) C_{b0}^{i0} C_b^{b0}(t) and C_b^n(0) = C_e^n C_{b0}^{i0} (eq. 12).

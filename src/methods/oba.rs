@@ -1,10 +1,41 @@
 //! `oba`: optimisation-based alignment, the q-method over every (α, β) pair (eq. 22–23; PSINS `alignWahba`).
 
-use super::{estimate_from, noise_floor, Estimate, SensorNoise, Solver};
+use super::{estimate_from, noise_floor, Context, Estimate, SensorNoise, Solver};
 use crate::earth::Earth;
 use crate::identification::{AxisSnapshot, Domain};
 use crate::mechanisation::Epoch;
 use nalgebra::{Matrix4, SymmetricEigen, UnitQuaternion, Vector3};
+
+/// `[method]` of `oba`.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    serde::Serialize,
+    serde::Deserialize,
+    documented::DocumentedFields,
+)]
+#[serde(default, deny_unknown_fields)]
+pub struct ObaConfig {
+    /// velocity | position: the q-method over apparent velocity or apparent position pairs.
+    pub domain: Domain,
+}
+
+impl Default for ObaConfig {
+    fn default() -> Self {
+        ObaConfig {
+            domain: Domain::Velocity,
+        }
+    }
+}
+
+impl ObaConfig {
+    /// The solver at the context's site and sensor.
+    pub fn solver(&self, ctx: &Context) -> Oba {
+        Oba::new(ctx.earth, self.domain, ctx.start_s, ctx.noise)
+    }
+}
 
 /// Minimises Σ_k T_s |β_k − C α_k|² with α = V^{b0} (or P^{b0}) and β = V^{i0} (or P^{i0}): q_{b0}^{i0} is the
 /// eigenvector of the smallest eigenvalue of K = Σ T_s (L(β) − R(α))ᵀ(L(β) − R(α)). Constant memory.

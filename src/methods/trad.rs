@@ -1,12 +1,43 @@
 //! `trad`: the traditional dual-vector alignment on raw apparent velocity (or position), t1 = t2/2
 //! (eq. 11; PSINS `aligni0`).
 
-use super::{estimate_from, noise_floor, Estimate, SensorNoise, Solver};
+use super::{estimate_from, noise_floor, Context, Estimate, SensorNoise, Solver};
 use crate::earth::Earth;
 use crate::identification::{AxisSnapshot, Domain};
 use crate::mechanisation::Epoch;
 use crate::triad::triad;
 use nalgebra::Vector3;
+
+/// `[method]` of `trad`.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    serde::Serialize,
+    serde::Deserialize,
+    documented::DocumentedFields,
+)]
+#[serde(default, deny_unknown_fields)]
+pub struct TradConfig {
+    /// velocity | position: TRIAD on the apparent velocities (PSINS attkv) or positions (attk).
+    pub domain: Domain,
+}
+
+impl Default for TradConfig {
+    fn default() -> Self {
+        TradConfig {
+            domain: Domain::Velocity,
+        }
+    }
+}
+
+impl TradConfig {
+    /// The solver at the context's site and sensor.
+    pub fn solver(&self, ctx: &Context) -> Traditional {
+        Traditional::new(ctx.earth, self.domain, ctx.start_s, ctx.noise)
+    }
+}
 
 /// Traditional TRIAD on (V^{i0}(t1), V^{b0}(t1)), (V^{i0}(t2), V^{b0}(t2)) with t1 the epoch nearest
 /// below t2/2. It keeps the history of its integrals, so its memory grows with the alignment time.

@@ -1,4 +1,4 @@
-//! PSINS-style IMU errors (`imuerrset`, `imuadderr`; alignment-math.md §10.1).
+//! PSINS-style IMU errors (`imuerrset`, `imuadderr`; docs/alignment.md §10.1).
 
 use crate::earth::{ARCSEC, DPH, DPSH, UG, UGPSHZ};
 use nalgebra::{Matrix3, Vector3};

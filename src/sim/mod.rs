@@ -1,4 +1,4 @@
-//! Swaying-base IMU simulator with truth (alignment-math.md §10, §12).
+//! Swaying-base IMU simulator with truth (docs/alignment.md §10, §12).
 //!
 //! [`Trajectory`] gives the analytic attitude, rates and specific force of a moored ship; [`Simulator`]
 //! integrates them into exact IMU increments per sample (Gauss–Legendre on sub-steps) and adds the

@@ -1,4 +1,4 @@
-//! The named scenarios (alignment-math.md §12) and their serialisable parameters (`scenario.toml`).
+//! The named scenarios (docs/alignment.md §12) and their serialisable parameters (`scenario.toml`).
 
 use super::errors::ErrorSpec;
 use super::trajectory::{Sinusoid, Trajectory};

@@ -1,5 +1,5 @@
 //! Analytic moored-ship motion: sinusoidal angular sway about the initial attitude and sinusoidal linear
-//! displacement in ENU about the initial position (§12, "Truth generation").
+//! displacement in ENU about the initial position (docs/alignment.md §10.2, and §12 "Truth generation").
 
 use crate::attitude::{euler_to_dcm, Euler};
 use crate::earth::{gravity, Earth, OMEGA_IE};

@@ -1,0 +1,552 @@
+//! The alignment's one typed configuration, read by the offline tool (`sins-align align --config
+//! FILE`) and the daemon (`alignd run --config FILE`) from the same TOML: `[site]`, `[sensor]`,
+//! `[mechanisation]`, `[method]`, `[aligned]`, `[input]`, `[plausibility]`. The daemon's file adds its own sections
+//! ([`DAEMON_SECTIONS`]), which the offline tool skips, so a daemon run is reproduced offline by
+//! passing its file.
+//!
+//! Every key is documented once, by the doc comment of its field; [`commented_toml`] prints a
+//! configuration with those comments (`alignd print-config`), and a test checks that no key is
+//! left undocumented.
+
+use std::path::{Path, PathBuf};
+
+use documented::DocumentedFields;
+
+use crate::earth::{Earth, DPH, DPSH, UG, UGPSHZ};
+use crate::input::InputConfig;
+use crate::lifecycle::AlignedPolicy;
+use crate::methods::{Context, MethodConfig, MethodError, SensorNoise, Stages};
+use crate::plausibility::{Monitor, PlausibilityConfig};
+use crate::ranges::{self, Range, RangeError};
+
+/// Sections of `alignd`'s configuration that are not about the alignment (the offline tool skips
+/// them when it reads a daemon's file).
+pub const DAEMON_SECTIONS: [&str; 4] = ["service", "pipeline", "status", "record"];
+
+/// Why a configuration cannot be used; each variant names the file or the key.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config file {path}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML for the configuration (the message gives line and column).
+    #[error("config file {path}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and where.
+        #[source]
+        source: toml::de::Error,
+    },
+    /// A value is out of its range.
+    #[error("config key {key}: {source}")]
+    Range {
+        /// Dotted key, e.g. `site.latitude_deg`.
+        key: String,
+        /// The value and its range.
+        #[source]
+        source: RangeError,
+    },
+    /// No latitude anywhere: the site is never guessed.
+    #[error("no site latitude: give --latitude DEG or [site] latitude_deg in the configuration (allowed: {range})", range = ranges::LATITUDE_DEG)]
+    NoLatitude,
+    /// The method cannot be built.
+    #[error("config [method]")]
+    Method(#[from] MethodError),
+    /// The configuration could not be rendered (a bug).
+    #[error("cannot render the configuration as TOML")]
+    Render(#[from] toml::ser::Error),
+}
+
+/// `[site]`: where the IMU is.
+#[derive(
+    Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize, DocumentedFields,
+)]
+#[serde(default, deny_unknown_fields)]
+pub struct SiteConfig {
+    /// deg, north positive, in [-89, 89]; required (flag --latitude, or here): the site is never guessed.
+    pub latitude_deg: Option<f64>,
+    /// m above the ellipsoid, in [-1000, 20000].
+    pub height_m: f64,
+    /// Free text (site name, notes), written into recordings.
+    pub name: String,
+}
+
+/// `[sensor]`: the IMU's specification, in the units of its data sheet (PSINS `imuerrset`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, DocumentedFields)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorConfig {
+    /// deg/sqrt(h), gyro angle random walk (the sigma of trad and oba, the tilt model of pkf).
+    pub arw_dpsh: f64,
+    /// ug/sqrt(Hz), accelerometer velocity random walk.
+    pub vrw_ugpshz: f64,
+    /// deg/h, 1-sigma gyro bias per axis (what no stationary alignment removes from the heading).
+    pub gyro_bias_dph: f64,
+    /// ug, 1-sigma accelerometer bias per axis (what no stationary alignment removes from the level).
+    pub accel_bias_ug: f64,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        // imuerrset(0.01, 100, 0.001, 10): the navigation-grade IMU of the seed paper's set-up.
+        SensorConfig {
+            arw_dpsh: 0.001,
+            vrw_ugpshz: 10.0,
+            gyro_bias_dph: 0.01,
+            accel_bias_ug: 100.0,
+        }
+    }
+}
+
+/// Range of every sensor figure (from a MEMS part to a strategic-grade one).
+static SENSOR: [(&str, Range); 4] = [
+    (
+        "arw_dpsh",
+        Range {
+            what: "angle random walk",
+            min: 0.0,
+            max: 10.0,
+            unit: "deg/sqrt(h)",
+        },
+    ),
+    (
+        "vrw_ugpshz",
+        Range {
+            what: "velocity random walk",
+            min: 0.0,
+            max: 10_000.0,
+            unit: "ug/sqrt(Hz)",
+        },
+    ),
+    (
+        "gyro_bias_dph",
+        Range {
+            what: "gyro bias",
+            min: 0.0,
+            max: 1000.0,
+            unit: "deg/h",
+        },
+    ),
+    (
+        "accel_bias_ug",
+        Range {
+            what: "accelerometer bias",
+            min: 0.0,
+            max: 100_000.0,
+            unit: "ug",
+        },
+    ),
+];
+
+impl SensorConfig {
+    /// The white noise in SI units.
+    pub fn noise(&self) -> SensorNoise {
+        SensorNoise {
+            arw: self.arw_dpsh * DPSH,
+            vrw: self.vrw_ugpshz * UGPSHZ,
+        }
+    }
+
+    /// Gyro bias 1σ, rad/s, and accelerometer bias 1σ, m/s².
+    pub fn biases(&self) -> (f64, f64) {
+        (self.gyro_bias_dph * DPH, self.accel_bias_ug * UG)
+    }
+
+    fn values(&self) -> [f64; 4] {
+        [
+            self.arw_dpsh,
+            self.vrw_ugpshz,
+            self.gyro_bias_dph,
+            self.accel_bias_ug,
+        ]
+    }
+}
+
+/// `[mechanisation]`: the b0 integration.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, DocumentedFields)]
+#[serde(default, deny_unknown_fields)]
+pub struct MechanisationConfig {
+    /// Samples per mechanisation update (1-5, coning and sculling over them).
+    pub subsamples: usize,
+    /// s of data before the first estimate (PSINS: 5 s), in [0, 600].
+    pub start_s: f64,
+}
+
+impl Default for MechanisationConfig {
+    fn default() -> Self {
+        MechanisationConfig {
+            subsamples: 1,
+            start_s: 5.0,
+        }
+    }
+}
+
+static START_S: Range = Range {
+    what: "start time",
+    min: 0.0,
+    max: 600.0,
+    unit: "s",
+};
+
+/// Everything that decides an alignment's numbers, offline and streamed.
+#[derive(
+    Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize, DocumentedFields,
+)]
+#[serde(default, deny_unknown_fields)]
+pub struct AlignmentConfig {
+    /// Where the IMU is (--latitude overrides latitude_deg).
+    pub site: SiteConfig,
+    /// The IMU's specification.
+    pub sensor: SensorConfig,
+    /// The b0 mechanisation.
+    pub mechanisation: MechanisationConfig,
+    /// Alignment method (--method) and its own keys; see `sins-align methods`.
+    pub method: MethodConfig,
+    /// State `aligned` after after_s seconds of alignment, or once the yaw 1-sigma is below yaw_sigma_deg (0 = off).
+    pub aligned: AlignedPolicy,
+    /// Which IMU records are accepted and how gaps are handled; rejections are counted by reason.
+    pub input: InputConfig,
+    /// Whole-record physical checks (gravity magnitude and direction, attitude excursion): implausible data make every answer `fault`.
+    pub plausibility: PlausibilityConfig,
+}
+
+impl AlignmentConfig {
+    /// The defaults at a site (latitude deg, height m): what the simulator's scenarios, the
+    /// Monte-Carlo and the tests align with.
+    pub fn at(latitude_deg: f64, height_m: f64) -> AlignmentConfig {
+        let mut c = AlignmentConfig::default();
+        c.site.latitude_deg = Some(latitude_deg);
+        c.site.height_m = height_m;
+        c
+    }
+
+    /// Reads the alignment sections of a TOML file, skipping [`DAEMON_SECTIONS`]; keys the file
+    /// does not set keep their defaults, unknown keys are errors.
+    pub fn from_file(path: &Path) -> Result<AlignmentConfig, ConfigError> {
+        let text = read(path)?;
+        let parse = |source| ConfigError::Parse {
+            path: path.to_owned(),
+            source,
+        };
+        let mut table: toml::Table = toml::from_str(&text).map_err(parse)?;
+        for section in DAEMON_SECTIONS {
+            table.remove(section);
+        }
+        toml::Value::Table(table).try_into().map_err(parse)
+    }
+
+    /// The site's latitude, deg: the value given, else [`ConfigError::NoLatitude`].
+    pub fn latitude_deg(&self) -> Result<f64, ConfigError> {
+        self.site.latitude_deg.ok_or(ConfigError::NoLatitude)
+    }
+
+    /// The site, checked against its ranges.
+    pub fn earth(&self) -> Result<Earth, ConfigError> {
+        let latitude = check(
+            "site.latitude_deg",
+            &ranges::LATITUDE_DEG,
+            self.latitude_deg()?,
+        )?;
+        let height = check("site.height_m", &ranges::HEIGHT_M, self.site.height_m)?;
+        Ok(Earth::new(latitude.to_radians(), height))
+    }
+
+    /// What every method needs, checked.
+    pub fn context(&self) -> Result<Context, ConfigError> {
+        for ((key, range), value) in SENSOR.iter().zip(self.sensor.values()) {
+            check(&format!("sensor.{key}"), range, value)?;
+        }
+        let start_s = check(
+            "mechanisation.start_s",
+            &START_S,
+            self.mechanisation.start_s,
+        )?;
+        Ok(Context {
+            earth: self.earth()?,
+            noise: self.sensor.noise(),
+            subsamples: self.mechanisation.subsamples,
+            start_s,
+        })
+    }
+
+    /// Checks every value, then builds the method's stages, with the plausibility monitor.
+    pub fn build(&self) -> Result<Stages, ConfigError> {
+        self.validate()?;
+        let ctx = self.context()?;
+        let mut stages = self.method.build(&ctx)?;
+        stages.plausibility = Some(Monitor::new(&self.plausibility, &ctx.earth));
+        Ok(stages)
+    }
+
+    /// Checks every range (the site's latitude included).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let ctx = self.context()?;
+        self.input
+            .validate()
+            .map_err(|(key, source)| ConfigError::Range {
+                key: format!("input.{key}"),
+                source,
+            })?;
+        check("aligned.after_s", &ranges::TIME_S, self.aligned.after_s)?;
+        self.plausibility
+            .validate()
+            .map_err(|source| ConfigError::Range {
+                key: format!("plausibility ({})", source.what),
+                source,
+            })?;
+        check(
+            "aligned.yaw_sigma_deg",
+            &YAW_SIGMA_DEG,
+            self.aligned.yaw_sigma_deg,
+        )?;
+        self.method.build(&ctx)?;
+        Ok(())
+    }
+
+    /// The documentation of `key` in `section` (`None`: not an alignment key).
+    pub fn key_doc(&self, section: &str, key: &str) -> Option<&'static str> {
+        match section {
+            "" => AlignmentConfig::get_field_docs(key).ok(),
+            "site" => SiteConfig::get_field_docs(key).ok(),
+            "sensor" => SensorConfig::get_field_docs(key).ok(),
+            "mechanisation" => MechanisationConfig::get_field_docs(key).ok(),
+            "method" if key == "name" => {
+                Some("trad | rls | akf | oba | pkf (see `sins-align methods`); the keys below are that method's")
+            }
+            "method" => self.method.key_doc(key),
+            "method.sway" => crate::identification::SwayBand::get_field_docs(key).ok(),
+            "aligned" => AlignedPolicy::get_field_docs(key).ok(),
+            "input" => InputConfig::get_field_docs(key).ok(),
+            "plausibility" => PlausibilityConfig::get_field_docs(key).ok(),
+            _ => None,
+        }
+    }
+}
+
+static YAW_SIGMA_DEG: Range = Range {
+    what: "yaw sigma threshold",
+    min: 0.0,
+    max: 180.0,
+    unit: "deg",
+};
+
+fn check(key: &str, range: &Range, value: f64) -> Result<f64, ConfigError> {
+    range.check(value).map_err(|source| ConfigError::Range {
+        key: key.to_owned(),
+        source,
+    })
+}
+
+/// The text of a configuration file.
+pub fn read(path: &Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+/// `table` as TOML with every key preceded by its documentation as comment lines:
+/// `doc(section, key)` gives it (section `""` for the top-level keys, `a.b` for nested tables).
+/// Unset optional keys are shown commented out, after their documentation, when `unset` lists them
+/// as `(section, key, example)`.
+pub fn commented_toml(
+    header: &str,
+    table: &toml::Table,
+    doc: &dyn Fn(&str, &str) -> Option<&'static str>,
+    unset: &[(&str, &str, &str)],
+) -> Result<String, toml::ser::Error> {
+    fn comment(out: &mut String, text: &str) {
+        for line in text.lines() {
+            out.push_str(&format!("# {}\n", line.trim()).replace("# \n", "#\n"));
+        }
+    }
+    let plain = toml::to_string(table)?;
+    let mut out = String::from(header);
+    let mut section = String::new();
+    let flush_unset = |out: &mut String, section: &str| {
+        for (s, key, example) in unset {
+            if *s == section {
+                comment(out, doc(s, key).unwrap_or(""));
+                out.push_str(&format!("# {key} = {example}\n"));
+            }
+        }
+    };
+    for line in plain.lines() {
+        if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+            flush_unset(&mut out, &section);
+            section = name.to_owned();
+            if !out.ends_with("\n\n") {
+                out.push('\n');
+            }
+            let (parent, key) = name.rsplit_once('.').unwrap_or(("", name));
+            if let Some(d) = doc(parent, key) {
+                comment(&mut out, d);
+            }
+            out.push_str(line);
+            out.push('\n');
+            continue;
+        }
+        let key = line.split('=').next().unwrap_or("").trim();
+        if let Some(d) = doc(&section, key).filter(|_| !key.is_empty()) {
+            comment(&mut out, d);
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    flush_unset(&mut out, &section);
+    Ok(out)
+}
+
+/// Every `(section, key)` of `table`, nested tables included (section `a.b`).
+pub fn keys(table: &toml::Table) -> Vec<(String, String)> {
+    fn walk(prefix: &str, table: &toml::Table, out: &mut Vec<(String, String)>) {
+        for (key, value) in table {
+            out.push((prefix.to_owned(), key.clone()));
+            if let toml::Value::Table(t) = value {
+                let nested = if prefix.is_empty() {
+                    key.clone()
+                } else {
+                    format!("{prefix}.{key}")
+                };
+                walk(&nested, t, out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk("", table, &mut out);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::methods::METHODS;
+
+    fn with_latitude() -> AlignmentConfig {
+        let mut c = AlignmentConfig::default();
+        c.site.latitude_deg = Some(34.0);
+        c
+    }
+
+    #[test]
+    fn every_key_of_every_method_is_documented() {
+        for name in METHODS {
+            let mut c = with_latitude();
+            c.method = MethodConfig::by_name(name).unwrap();
+            c.input.rate_hz = Some(200.0);
+            let table = toml::Table::try_from(&c).unwrap();
+            for (section, key) in keys(&table) {
+                assert!(
+                    c.key_doc(&section, &key).is_some(),
+                    "{name}: [{section}] {key} has no documentation"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_site_is_never_guessed() {
+        let c = AlignmentConfig::default();
+        match c.build() {
+            Err(e @ ConfigError::NoLatitude) => {
+                assert!(e.to_string().contains("--latitude"), "{e}")
+            }
+            Err(e) => panic!("{e}"),
+            Ok(_) => panic!("built without a latitude"),
+        }
+        assert!(with_latitude().build().is_ok());
+    }
+
+    #[test]
+    fn out_of_range_values_name_their_key_and_range() {
+        let mut c = with_latitude();
+        c.site.latitude_deg = Some(95.0);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("site.latitude_deg") && e.contains("[-89, 89] deg"),
+            "{e}"
+        );
+        let mut c = with_latitude();
+        c.site.height_m = f64::NAN;
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("site.height_m"));
+        let mut c = with_latitude();
+        c.input.rate_hz = Some(10.0);
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("input.rate_hz"));
+        let mut c = with_latitude();
+        c.sensor.arw_dpsh = -1.0;
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("sensor.arw_dpsh"));
+        let mut c = with_latitude();
+        c.mechanisation.subsamples = 9;
+        assert!(c.validate().is_err());
+    }
+
+    #[test]
+    fn method_sections_are_typed_by_name_and_unknown_keys_are_errors() {
+        let c: AlignmentConfig = toml::from_str(
+            "[site]\nlatitude_deg = -12.5\n[method]\nname = \"akf\"\ntn = 300.0\nfirst = \"half\"\n",
+        )
+        .unwrap();
+        match c.method {
+            MethodConfig::Akf(a) => {
+                assert_eq!(a.tn, 300.0);
+                assert_eq!(a.first, crate::identification::FirstVector::Half);
+                assert_eq!(a.lambda0, crate::methods::AkfConfig::default().lambda0);
+            }
+            other => panic!("{other:?}"),
+        }
+        let c: AlignmentConfig = toml::from_str("[method]\nr = 0.02\n").unwrap();
+        assert!(matches!(c.method, MethodConfig::Pkf(p) if p.r == 0.02));
+        for (text, needle) in [
+            (
+                "[method]\nname = \"trad\"\ntn = 3.0\n",
+                "unknown field `tn`",
+            ),
+            ("[method]\nname = \"nope\"\n", "unknown method 'nope'"),
+            ("[sites]\n", "unknown field `sites`"),
+            ("[site]\nlatitude = 3.0\n", "unknown field `latitude`"),
+            ("[method]\nname = 3\n", "must be a string"),
+        ] {
+            let e = toml::from_str::<AlignmentConfig>(text)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle), "{text:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn the_commented_file_parses_back() {
+        for name in METHODS {
+            let mut c = with_latitude();
+            c.method = MethodConfig::by_name(name).unwrap();
+            let table = toml::Table::try_from(&c).unwrap();
+            let text = commented_toml(
+                "# test\n",
+                &table,
+                &|s, k| c.key_doc(s, k),
+                &[("input", "rate_hz", "200.0")],
+            )
+            .unwrap();
+            assert!(text.contains("# IMU sample rate, Hz (50-2000); unset: learned from the first record's interval (logged).\n# rate_hz = 200.0\n"), "{text}");
+            let back: AlignmentConfig = toml::from_str(&text).unwrap();
+            assert_eq!(back, c, "{text}");
+        }
+    }
+}

@@ -1,0 +1,48 @@
+//! `rls`: the seed paper's predecessor (§6.1): per-axis recursive least squares on
+//! V^{b0} = B·[τ, τ², τ³], τ = t/T_n, with a fixed unit measurement variance, then TRIAD on the
+//! reconstructed dual vector.
+
+use super::{Context, IdentificationConfig};
+use crate::identification::{FirstVector, Model, NoiseLaw};
+
+/// `[method]` of `rls`.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    serde::Serialize,
+    serde::Deserialize,
+    documented::DocumentedFields,
+)]
+#[serde(default, deny_unknown_fields)]
+pub struct RlsConfig {
+    /// s, normalising time T_n of the basis (the planned alignment length; the cubic holds up to about T_n).
+    pub tn: f64,
+    /// half | initial | current: where the first reconstructed vector is taken (t2/2, t1 -> 0, or dV/dt at t2).
+    pub first: FirstVector,
+}
+
+impl Default for RlsConfig {
+    fn default() -> Self {
+        RlsConfig {
+            tn: 600.0,
+            first: FirstVector::Half,
+        }
+    }
+}
+
+impl RlsConfig {
+    /// Model, law and reconstruction.
+    pub fn identification(&self, _ctx: &Context) -> IdentificationConfig {
+        IdentificationConfig {
+            name: "rls",
+            model: Model::PolyVelocity { tn: self.tn },
+            law: NoiseLaw::Fixed { r: 1.0 },
+            first: self.first,
+            disturbance: None,
+            interval_s: 0.0,
+            fused: false,
+        }
+    }
+}
