@@ -58,6 +58,23 @@ pub fn evaluate_run(
     Ok(out)
 }
 
+/// The fixed alignment times of a report (those of the seed paper's Tab. 4), s.
+pub const REPORT_TIMES_S: [f64; 4] = [60.0, 120.0, 300.0, 600.0];
+
+/// The alignment times (s, ascending) a run of `duration_s` is reported at: the
+/// [`REPORT_TIMES_S`] within the run, and the end of the run when it is not one of them. A 30 s
+/// run is reported at 30 s; a 4 h run at 60, 120, 300, 600 and 14 400 s.
+pub fn report_times(duration_s: f64) -> Vec<f64> {
+    let mut times: Vec<f64> = REPORT_TIMES_S
+        .into_iter()
+        .filter(|&t| t <= duration_s)
+        .collect();
+    if times.last() != Some(&duration_s) {
+        times.push(duration_s);
+    }
+    times
+}
+
 /// Mean, standard deviation and RMS of a set of values.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Stats {
@@ -92,5 +109,22 @@ impl Stats {
             rms,
             n,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_run_is_reported_at_its_end_and_the_fixed_times_within_it() {
+        assert_eq!(report_times(30.0), [30.0]);
+        assert_eq!(report_times(60.0), [60.0]);
+        assert_eq!(report_times(100.0), [60.0, 100.0]);
+        assert_eq!(report_times(600.0), REPORT_TIMES_S);
+        assert_eq!(
+            report_times(14_400.0),
+            [60.0, 120.0, 300.0, 600.0, 14_400.0]
+        );
     }
 }

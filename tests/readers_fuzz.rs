@@ -4,7 +4,10 @@
 //!
 //! Three kinds of input: arbitrary bytes, arbitrary text made of CSV-like pieces (so that the
 //! readers get past the header), and valid files with one field replaced or the bytes cut or
-//! flipped. proptest shrinks any failure to a minimal input.
+//! flipped. Valid files are also dressed the way editors save them (a UTF-8 byte-order mark,
+//! CRLF line ends, a leading `#` comment): they read the same, a bad field is still named by its
+//! line, and a mutated dressed file is read or refused with a line-numbered error. proptest
+//! shrinks any failure to a minimal input.
 
 use std::io::Cursor;
 
@@ -75,6 +78,8 @@ fn csv_like() -> impl Strategy<Value = String> {
         Just(",".to_owned()),
         Just("\n".to_owned()),
         Just("\r\n".to_owned()),
+        Just("\r".to_owned()),
+        Just("\u{feff}".to_owned()),
         Just("# comment\n".to_owned()),
         Just("NaN".to_owned()),
         Just("inf".to_owned()),
@@ -115,6 +120,100 @@ fn join(header: &str, rows: &[Vec<String>]) -> String {
         text.push('\n');
     }
     text
+}
+
+/// How an editor saved a file: a byte-order mark, CRLF line ends, a leading comment line.
+#[derive(Debug, Clone, Copy)]
+struct Dress {
+    bom: bool,
+    crlf: bool,
+    comment: bool,
+}
+
+impl Dress {
+    /// Lines before the header.
+    fn lines_before_header(self) -> usize {
+        usize::from(self.comment)
+    }
+
+    fn apply(self, text: &str) -> String {
+        let mut out = String::new();
+        if self.bom {
+            out.push('\u{feff}');
+        }
+        if self.comment {
+            out.push_str("# saved by an editor\n");
+        }
+        out.push_str(text);
+        if self.crlf {
+            out = out.replace('\n', "\r\n");
+        }
+        out
+    }
+}
+
+fn dress() -> impl Strategy<Value = Dress> {
+    (any::<bool>(), any::<bool>(), any::<bool>()).prop_map(|(bom, crlf, comment)| Dress {
+        bom,
+        crlf,
+        comment,
+    })
+}
+
+/// The same dress without the comment (the truth CSV has its header on line 1).
+fn without_comment(d: Dress) -> Dress {
+    Dress {
+        comment: false,
+        ..d
+    }
+}
+
+/// A valid attitude CSV of `rows` rows.
+fn attitude_table(rows: usize) -> Vec<Vec<String>> {
+    (0..rows)
+        .map(|k| {
+            let mut r: Vec<String> = vec![(k as f64 * 0.5).to_string()];
+            r.extend(["1", "-2", "30", "330", "1", "0", "0", "0", "coarse"].map(String::from));
+            r
+        })
+        .collect()
+}
+
+/// A valid truth CSV of `rows` rows.
+fn truth_table(rows: usize) -> Vec<Vec<String>> {
+    (0..rows)
+        .map(|k| {
+            vec![
+                (k as f64 * 0.5).to_string(),
+                "1".into(),
+                "-2".into(),
+                "30".into(),
+            ]
+        })
+        .collect()
+}
+
+/// Every CSV reader over `bytes` reads them or refuses them with a line-numbered format error
+/// (an in-memory input has no I/O errors; invalid UTF-8 is a format error too).
+fn read_or_name_the_line(bytes: &[u8]) -> Result<(), TestCaseError> {
+    let check = |r: Result<(), IoError>| -> Result<(), TestCaseError> {
+        match r {
+            Ok(()) => Ok(()),
+            Err(IoError::Format(f)) => {
+                prop_assert!(f.line >= 1, "{}", f);
+                let shown = f.to_string();
+                prop_assert!(shown.starts_with(&format!("line {}", f.line)), "{}", shown);
+                Ok(())
+            }
+            Err(IoError::Io(e)) => Err(TestCaseError::fail(format!("an I/O error: {e}"))),
+        }
+    };
+    check(
+        ImuCsvReader::new(Cursor::new(bytes))
+            .and_then(|r| r.take(100_000).try_for_each(|s| s.map(drop))),
+    )?;
+    check(read_truth_csv(Cursor::new(bytes)).map(drop))?;
+    check(read_attitude_csv(Cursor::new(bytes)).map(drop))
 }
 
 /// A field that is not a finite number.
@@ -213,9 +312,7 @@ proptest! {
         bad in bad_field().prop_filter("parses as f64", |b| b.parse::<f64>().is_err()),
     ) {
         let row = row % rows;
-        let mut table: Vec<Vec<String>> = (0..rows)
-            .map(|k| vec![(k as f64 * 0.5).to_string(), "1".into(), "-2".into(), "30".into()])
-            .collect();
+        let mut table = truth_table(rows);
         table[row][col] = bad;
         let err = format_error(read_truth_csv(Cursor::new(join(TRUTH_HEADER, &table))).unwrap_err());
         prop_assert_eq!(err.line, row + 2, "{}", err);
@@ -228,17 +325,90 @@ proptest! {
         bad in bad_field().prop_filter("parses as f64", |b| b.parse::<f64>().is_err()),
     ) {
         let row = row % rows;
-        let mut table: Vec<Vec<String>> = (0..rows)
-            .map(|k| {
-                let mut r: Vec<String> = vec![(k as f64 * 0.5).to_string()];
-                r.extend(["1", "-2", "30", "330", "1", "0", "0", "0", "coarse"].map(String::from));
-                r
-            })
-            .collect();
+        let mut table = attitude_table(rows);
         table[row][col] = bad;
         let err = format_error(read_attitude_csv(Cursor::new(join(ATTITUDE_HEADER, &table))).unwrap_err());
         prop_assert_eq!(err.line, row + 2, "{}", err);
         prop_assert_eq!(err.column.as_deref(), Some(ATTITUDE_COLUMNS[col]), "{}", err);
+    }
+
+    #[test]
+    fn dressed_files_read_the_same_as_plain_ones(rows in 2usize..20, d in dress()) {
+        let imu = join(IMU_HEADER, &imu_csv(rows));
+        let plain: Vec<_> = ImuCsvReader::new(Cursor::new(imu.as_bytes())).unwrap().collect::<Result<_, _>>().unwrap();
+        let dressed: Vec<_> = ImuCsvReader::new(Cursor::new(d.apply(&imu).into_bytes()))
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap();
+        prop_assert_eq!(plain, dressed);
+        let truth = join(TRUTH_HEADER, &truth_table(rows));
+        let dt = without_comment(d);
+        prop_assert_eq!(
+            read_truth_csv(Cursor::new(truth.as_bytes())).unwrap(),
+            read_truth_csv(Cursor::new(dt.apply(&truth))).unwrap()
+        );
+        let attitude = join(ATTITUDE_HEADER, &attitude_table(rows));
+        prop_assert_eq!(
+            read_attitude_csv(Cursor::new(attitude.as_bytes())).unwrap(),
+            read_attitude_csv(Cursor::new(d.apply(&attitude))).unwrap()
+        );
+    }
+
+    #[test]
+    fn a_bad_field_in_a_dressed_file_is_named_by_line_and_column(
+        rows in 1usize..20, row in 0usize..20, col in 0usize..4, d in dress(),
+        bad in bad_field().prop_filter("parses as f64", |b| b.parse::<f64>().is_err()),
+    ) {
+        let row = row % rows;
+        let mut table = imu_csv(rows);
+        table[row][col] = bad.clone();
+        let text = d.apply(&join(IMU_HEADER, &table));
+        let err = ImuCsvReader::new(Cursor::new(text.as_bytes()))
+            .unwrap()
+            .find_map(Result::err)
+            .expect("the bad field is an error");
+        let err = format_error(err);
+        prop_assert_eq!(err.line, row + 2 + d.lines_before_header(), "{}", err);
+        prop_assert_eq!(err.column.as_deref(), Some(IMU_COLUMNS[col]), "{}", err);
+
+        let mut table = truth_table(rows);
+        table[row][col] = bad.clone();
+        let text = without_comment(d).apply(&join(TRUTH_HEADER, &table));
+        let err = format_error(read_truth_csv(Cursor::new(text)).unwrap_err());
+        prop_assert_eq!(err.line, row + 2, "{}", err);
+        prop_assert_eq!(err.column.as_deref(), Some(TRUTH_COLUMNS[col]), "{}", err);
+
+        let mut table = attitude_table(rows);
+        table[row][col] = bad;
+        let text = d.apply(&join(ATTITUDE_HEADER, &table));
+        let err = format_error(read_attitude_csv(Cursor::new(text)).unwrap_err());
+        prop_assert_eq!(err.line, row + 2 + d.lines_before_header(), "{}", err);
+        prop_assert_eq!(err.column.as_deref(), Some(ATTITUDE_COLUMNS[col]), "{}", err);
+    }
+
+    #[test]
+    fn a_mutated_dressed_file_is_read_or_refused_naming_a_line(
+        rows in 1usize..12, which in 0usize..3, d in dress(),
+        cut in any::<prop::sample::Index>(),
+        flips in prop::collection::vec((any::<prop::sample::Index>(), 1u8..=255), 0..4),
+    ) {
+        let text = match which {
+            0 => d.apply(&join(IMU_HEADER, &imu_csv(rows))),
+            1 => without_comment(d).apply(&join(TRUTH_HEADER, &truth_table(rows))),
+            _ => d.apply(&join(ATTITUDE_HEADER, &attitude_table(rows))),
+        };
+        let mut bytes = text.into_bytes();
+        // Cut anywhere, also inside the byte-order mark or between CR and LF.
+        bytes.truncate(cut.index(bytes.len() + 1));
+        read_or_name_the_line(&bytes)?;
+        for (at, mask) in flips {
+            if !bytes.is_empty() {
+                let i = at.index(bytes.len());
+                bytes[i] ^= mask;
+            }
+        }
+        read_or_name_the_line(&bytes)?;
+        read_everything(&bytes);
     }
 
     #[test]

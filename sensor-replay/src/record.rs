@@ -1,14 +1,17 @@
 //! `sensor-replay record`: capture a live `P/imu` stream into a recording
 //! (`sins_align::io::recording`), exactly as it crossed the wire (seq, t_ns, dt_ns, values),
 //! so that `sensor-replay play --input FILE.bin` reproduces it.
+//!
+//! The recording is written under a temporary name and renamed into place when the run ends
+//! normally (`--count`, `--duration-s`, SIGINT/SIGTERM); a run that fails leaves no file behind
+//! and a previous recording at that path untouched.
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use sins_align::io::recording::{ImuRecord, ImuRecordingWriter, RecordingHeader, Site, Stream};
+use sins_align::io::AtomicFile;
 use sins_align_client::{create_node, ImuSubscriber, WaitMode, IMU_LAYOUT_VERSION};
 use tracing::{info, warn};
 
@@ -57,28 +60,29 @@ pub fn to_record(s: &WireImu) -> Option<ImuRecord> {
     })
 }
 
-/// The header is written with the first sample, whose `dt_ns` gives the nominal rate.
+/// The header is written with the first sample, whose `dt_ns` gives the nominal rate; the file
+/// appears at its path on [`finish`](Output::finish) only.
 struct Output {
     path: PathBuf,
-    file: Option<BufWriter<File>>,
-    writer: Option<ImuRecordingWriter<BufWriter<File>>>,
+    file: Option<AtomicFile>,
+    writer: Option<ImuRecordingWriter<AtomicFile>>,
     sensor: String,
     site: Site,
 }
 
 impl Output {
     fn create(path: &Path, sensor: String, site: Site) -> anyhow::Result<Output> {
-        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let file = AtomicFile::create(path)?;
         Ok(Output {
             path: path.to_owned(),
-            file: Some(BufWriter::new(file)),
+            file: Some(file),
             writer: None,
             sensor,
             site,
         })
     }
 
-    fn writer(&mut self, rate_hz: f64) -> anyhow::Result<&mut ImuRecordingWriter<BufWriter<File>>> {
+    fn writer(&mut self, rate_hz: f64) -> anyhow::Result<&mut ImuRecordingWriter<AtomicFile>> {
         if let Some(file) = self.file.take() {
             let header =
                 RecordingHeader::new(Stream::Imu, rate_hz, self.sensor.clone(), self.site.clone());
@@ -100,13 +104,15 @@ impl Output {
             .with_context(|| format!("writing {path}"))
     }
 
-    /// Flushes; a recording without samples gets a header with rate 0 (unknown).
+    /// Flushes and renames the recording into place; a recording without samples gets a header
+    /// with rate 0 (unknown).
     fn finish(mut self) -> anyhow::Result<()> {
         self.writer(0.0)?;
         if let Some(writer) = self.writer.take() {
             writer
                 .finish()
-                .with_context(|| format!("closing {}", self.path.display()))?;
+                .with_context(|| format!("closing {}", self.path.display()))?
+                .commit()?;
         }
         Ok(())
     }
@@ -169,6 +175,7 @@ mod tests {
     use super::*;
     use sins_align::io::recording::read_imu_recording;
     use sins_align_client::SampleKind;
+    use std::fs::File;
 
     #[test]
     fn wire_samples_record_exactly_and_foreign_ones_are_skipped() {
@@ -210,6 +217,16 @@ mod tests {
         let (header, records) = read_imu_recording(File::open(&path).unwrap()).unwrap();
         assert_eq!(header.rate_hz, 100.0);
         assert_eq!(records, [record]);
+
+        // A run that ends in an error (the output dropped unfinished) leaves the previous
+        // recording as it was, and no temporary file.
+        let mut failed = Output::create(&path, "test".into(), Site::default()).unwrap();
+        failed.write(&record).unwrap();
+        failed.write(&record).unwrap();
+        drop(failed);
+        let (_, records) = read_imu_recording(File::open(&path).unwrap()).unwrap();
+        assert_eq!(records, [record]);
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
 
         let empty = dir.join("empty.bin");
         Output::create(&empty, "test".into(), Site::default())

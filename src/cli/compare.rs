@@ -3,10 +3,11 @@
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use sins_align::earth::{Earth, ARCSEC};
-use sins_align::evaluation::{evaluate_run, RunErrors, Stats};
+use sins_align::evaluation::{evaluate_run, report_times, RunErrors, Stats};
+use sins_align::io::AtomicFile;
 use sins_align::limit::limit;
 use sins_align::sim::{Scenario, Simulator};
-use sins_align::{MethodOptions, METHODS};
+use sins_align::{ranges, MethodOptions, METHODS};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
@@ -16,11 +17,15 @@ pub struct Args {
     /// Scenario name.
     #[arg(long)]
     scenario: String,
-    /// Number of Monte-Carlo runs (noise seeds seed, seed+1, …).
-    #[arg(long, default_value_t = 50)]
+    /// Number of Monte-Carlo runs (noise seeds seed, seed+1, …) (allowed: [1, 100000]).
+    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=MAX_RUNS))]
     runs: u64,
-    /// Length of each run, s (default: the scenario's 600 s).
-    #[arg(long)]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_parser = ranges::DURATION_S.parser(),
+        help = ranges::DURATION_S.help("Length of each run, s (default: the scenario's 600 s); reported at 60, 120, 300, 600 s within it and at its end")
+    )]
     duration: Option<f64>,
     /// First noise seed.
     #[arg(long, default_value_t = 1)]
@@ -28,16 +33,18 @@ pub struct Args {
     /// Comma-separated methods (default: all).
     #[arg(long, value_delimiter = ',')]
     methods: Vec<String>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads (default: all cores) (allowed: [1, 1024]).
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=MAX_THREADS))]
     threads: Option<usize>,
-    /// Draw RMS error versus time per method to this SVG file.
+    /// Draw RMS error versus time per method to this SVG file (replaced only when the run succeeds).
     #[arg(long)]
     plot: Option<PathBuf>,
 }
 
-/// The table's epochs, s.
-const CHECKPOINTS: [f64; 4] = [60.0, 120.0, 300.0, 600.0];
+/// Most Monte-Carlo runs.
+const MAX_RUNS: u64 = 100_000;
+/// Most worker threads.
+const MAX_THREADS: u64 = 1024;
 /// Interval of the plotted curves, s.
 const PLOT_STEP_S: f64 = 0.5;
 
@@ -46,7 +53,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(d) = a.duration {
         scenario.duration_s = d;
     }
-    anyhow::ensure!(a.runs > 0, "--runs must be at least 1");
+    let last_seed = a.seed.checked_add(a.runs - 1).with_context(|| {
+        format!(
+            "--seed {} with --runs {} goes past the largest seed {}",
+            a.seed,
+            a.runs,
+            u64::MAX
+        )
+    })?;
+    // Created before the runs, so that an unwritable --plot fails at once, not after them.
+    let plot = a.plot.as_ref().map(AtomicFile::create).transpose()?;
     let methods: Vec<&str> = if a.methods.is_empty() {
         METHODS.to_vec()
     } else {
@@ -61,11 +77,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut times: Vec<f64> = (1..=(scenario.duration_s / PLOT_STEP_S).floor() as u64)
         .map(|k| k as f64 * PLOT_STEP_S)
         .collect();
-    let checkpoints: Vec<f64> = CHECKPOINTS
-        .iter()
-        .copied()
-        .filter(|&t| t <= scenario.duration_s)
-        .collect();
+    let checkpoints = report_times(scenario.duration_s);
     for &c in &checkpoints {
         if !times.iter().any(|&t| (t - c).abs() < 1e-9) {
             times.push(c);
@@ -82,8 +94,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let results: Mutex<Vec<(u64, RunErrors)>> = Mutex::new(Vec::new());
     let threads = a
         .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     std::thread::scope(|s| -> anyhow::Result<()> {
         let workers: Vec<_> = (0..threads)
             .map(|_| {
@@ -131,7 +142,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.runs,
         scenario.duration_s,
         a.seed,
-        a.seed + a.runs - 1
+        last_seed
     );
     println!("| t (s) | method | pitch mean | pitch std | roll mean | roll std | yaw mean | yaw std | pitch RMS/limit | roll RMS/limit | yaw RMS | yaw limit_rms | yaw ratio |");
     println!("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
@@ -143,17 +154,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let lim = limit(&earth, &errors, &att0, &sim.truth(c), c);
         let (lb, lf, lr) = (lim.bias / ARCSEC, lim.floor / ARCSEC, lim.rms / ARCSEC);
         println!(
-            "| {c:.0} | *limit* | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | | {:.1} | 1.00 |",
+            "| {c} | *limit* | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | | {:.1} | 1.00 |",
             lb[0], lf[0], lb[1], lf[1], lb[2], lf[2], lr[0], lr[1], lr[2]
         );
         for (m, name) in methods.iter().enumerate() {
             let s = [stats(m, ti, 0), stats(m, ti, 1), stats(m, ti, 2)];
             if s[2].n == 0 {
-                println!("| {c:.0} | {name} | no estimate |");
+                println!("| {c} | {name} | no estimate |");
                 continue;
             }
             println!(
-                "| {c:.0} | {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.1} | {:.1} | {:.2} |",
+                "| {c} | {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.1} | {:.1} | {:.2} |",
                 s[0].mean,
                 s[0].std,
                 s[1].mean,
@@ -168,7 +179,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             );
         }
     }
-    if let Some(path) = &a.plot {
+    if let Some(plot) = plot {
         let curves: Vec<(String, super::plot::Points)> = methods
             .iter()
             .enumerate()
@@ -190,7 +201,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 (t, [l[0], l[1], l[2]])
             })
             .collect();
-        super::plot::draw(path, &scenario.name, &curves, &limit_curve)?;
+        let path = plot.path().to_owned();
+        super::plot::draw(plot, &scenario.name, &curves, &limit_curve)?;
         println!("\nplot: {}", path.display());
     }
     Ok(())

@@ -1,19 +1,38 @@
 //! Error-versus-time curves (like the seed paper's Fig. 2) as SVG.
 
+use anyhow::Context;
 use plotters::prelude::*;
-use std::path::Path;
+use sins_align::io::AtomicFile;
+use std::io::Write;
 
 /// (time s, [pitch, roll, yaw] arcsec) points.
 pub type Points = Vec<(f64, [f64; 3])>;
 
-/// Three panels (pitch, roll, yaw): RMS error over the runs (arcsec) of each method, and the limit.
+/// Three panels (pitch, roll, yaw): RMS error over the runs (arcsec) of each method, and the
+/// limit, written to `file` and committed (so the plot appears whole, or not at all).
 pub fn draw(
-    path: &Path,
+    mut file: AtomicFile,
     scenario: &str,
     curves: &[(String, Points)],
     limit: &[(f64, [f64; 3])],
 ) -> anyhow::Result<()> {
-    let root = SVGBackend::new(path, (900, 1000)).into_drawing_area();
+    let mut svg = String::new();
+    render(&mut svg, scenario, curves, limit)
+        .with_context(|| format!("drawing {}", file.path().display()))?;
+    file.write_all(svg.as_bytes())
+        .with_context(|| format!("writing {}", file.path().display()))?;
+    file.commit()?;
+    Ok(())
+}
+
+/// The SVG text of the plot.
+fn render(
+    svg: &mut String,
+    scenario: &str,
+    curves: &[(String, Points)],
+    limit: &[(f64, [f64; 3])],
+) -> anyhow::Result<()> {
+    let root = SVGBackend::with_string(svg, (900, 1000)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((3, 1));
     let t_max = curves

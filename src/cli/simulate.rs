@@ -1,10 +1,10 @@
 //! `sins-align simulate`.
 
 use anyhow::Context;
-use sins_align::io::{write_imu_csv, write_truth_csv};
+use sins_align::io::{commit_together, write_imu_csv, write_truth_csv, AtomicFile, NewDir};
+use sins_align::ranges;
 use sins_align::sim::{Scenario, Simulator};
-use std::fs::File;
-use std::io::BufWriter;
+use std::io::Write;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -12,11 +12,19 @@ pub struct Args {
     /// Scenario name: static, sway, sway-linear, sway-heavy.
     #[arg(long)]
     scenario: String,
-    /// Length of the run, s (default: the scenario's 600 s).
-    #[arg(long)]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_parser = ranges::DURATION_S.parser(),
+        help = ranges::DURATION_S.help("Length of the run, s (default: the scenario's 600 s)")
+    )]
     duration: Option<f64>,
-    /// Sample rate, Hz (default 200).
-    #[arg(long)]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_parser = ranges::RATE_HZ.parser(),
+        help = ranges::RATE_HZ.help("Sample rate, Hz (default 200)")
+    )]
     rate: Option<f64>,
     /// Noise seed.
     #[arg(long, default_value_t = 1)]
@@ -24,7 +32,8 @@ pub struct Args {
     /// Write rates (gx..az) instead of increments (dtx..dvz).
     #[arg(long)]
     rates: bool,
-    /// Output directory (created if missing).
+    /// Output directory (created if missing); its three files are replaced together, and only
+    /// when the run succeeds.
     #[arg(long)]
     out: PathBuf,
 }
@@ -32,6 +41,8 @@ pub struct Args {
 /// The truth is written at this interval, s.
 const TRUTH_INTERVAL_S: f64 = 0.5;
 
+/// Writes DIR/imu.csv, DIR/truth.csv and DIR/scenario.toml: all three or, on any failure, none
+/// (files already there are left as they were, a directory the run created is removed).
 pub fn run(a: Args) -> anyhow::Result<()> {
     let mut scenario = Scenario::by_name(&a.scenario)?;
     if let Some(d) = a.duration {
@@ -44,7 +55,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         scenario.output = "rate".into();
     }
     let sim = Simulator::new(&scenario, a.seed)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let dir = NewDir::create(&a.out)?;
     let imu_path = a.out.join("imu.csv");
     let comments = vec![
         format!(
@@ -65,23 +76,24 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         })
         .collect();
     let n = sim.len();
-    write_imu_csv(
-        BufWriter::new(File::create(&imu_path)?),
-        &comments,
-        kind,
-        sim,
-    )
-    .with_context(|| format!("writing {}", imu_path.display()))?;
-    write_truth_csv(
-        BufWriter::new(File::create(a.out.join("truth.csv"))?),
-        truth,
-    )?;
+
+    let mut imu = AtomicFile::create(&imu_path)?;
+    write_imu_csv(&mut imu, &comments, kind, sim)
+        .with_context(|| format!("writing {}", imu_path.display()))?;
+    let mut truth_file = AtomicFile::create(a.out.join("truth.csv"))?;
+    write_truth_csv(&mut truth_file, truth)
+        .with_context(|| format!("writing {}", truth_file.path().display()))?;
     let mut toml_text = format!(
         "# sins-align simulate, noise seed {}\nseed = {}\n",
         a.seed, a.seed
     );
     toml_text.push_str(&toml::to_string(&scenario)?);
-    std::fs::write(a.out.join("scenario.toml"), toml_text)?;
+    let mut toml_file = AtomicFile::create(a.out.join("scenario.toml"))?;
+    toml_file
+        .write_all(toml_text.as_bytes())
+        .with_context(|| format!("writing {}", toml_file.path().display()))?;
+    commit_together([imu, truth_file, toml_file])?;
+    dir.keep();
     println!(
         "wrote {n} samples to {} (+ truth.csv, scenario.toml)",
         imu_path.display()

@@ -1,7 +1,9 @@
 //! The attitude CSV contract: header `t,pitch_deg,roll_deg,yaw_deg,heading_deg,qw,qx,qy,qz,status`
 //! followed by `sigma_pitch_deg,sigma_roll_deg,sigma_yaw_deg`; q is q_b^n (scalar first), t the sensor
-//! time of the sample the row answers (s), status the alignment state.
+//! time of the sample the row answers (s), status the alignment state. Lines end in LF or CRLF; a
+//! UTF-8 byte-order mark at the start of the file is ignored, and so are lines starting with `#`.
 
+use super::text::TextLines;
 use super::{FormatError, IoError};
 use crate::attitude::{dcm_to_euler, dcm_to_quat, heading};
 use crate::lifecycle::AlignState;
@@ -69,7 +71,7 @@ impl<W: Write> AttitudeWriter<W> {
 
 /// Reads an attitude CSV (for comparisons and tests), columns matched by name.
 pub fn read_attitude_csv<R: BufRead>(r: R) -> Result<Vec<AttitudeRow>, IoError> {
-    let mut lines = r.lines().enumerate();
+    let mut lines = TextLines::new(r);
     let (header_line, cols): (usize, Vec<String>) = loop {
         match lines.next() {
             None => {
@@ -80,10 +82,10 @@ pub fn read_attitude_csv<R: BufRead>(r: R) -> Result<Vec<AttitudeRow>, IoError> 
                 }
                 .into())
             }
-            Some((n, l)) => {
-                let l = l?;
+            Some(l) => {
+                let (n, l) = l?;
                 if !l.trim().is_empty() && !l.starts_with('#') {
-                    break (n + 1, l.split(',').map(|c| c.trim().to_string()).collect());
+                    break (n, l.split(',').map(|c| c.trim().to_string()).collect());
                 }
             }
         }
@@ -112,8 +114,8 @@ pub fn read_attitude_csv<R: BufRead>(r: R) -> Result<Vec<AttitudeRow>, IoError> 
             })?;
     }
     let mut rows = Vec::new();
-    for (n, line) in lines {
-        let line = line?;
+    for line in lines {
+        let (n, line) = line?;
         if line.trim().is_empty() || line.starts_with('#') {
             continue;
         }
@@ -121,7 +123,7 @@ pub fn read_attitude_csv<R: BufRead>(r: R) -> Result<Vec<AttitudeRow>, IoError> 
         let num = |k: usize| -> Result<f64, FormatError> {
             let text = f.get(idx[k]).copied().unwrap_or("");
             text.parse().map_err(|_| FormatError {
-                line: n + 1,
+                line: n,
                 column: Some(want[k].to_string()),
                 message: format!("'{text}' is not a number"),
             })
@@ -144,5 +146,34 @@ mod tests {
     fn a_missing_column_is_named_on_the_header_line() {
         let err = read_attitude_csv("# comment\n# another\nt,pitch_deg\n".as_bytes()).unwrap_err();
         assert_eq!(err.to_string(), "line 3, column 'roll_deg': missing column");
+    }
+
+    #[test]
+    fn a_byte_order_mark_and_crlf_line_ends_are_accepted() {
+        let header = "t,pitch_deg,roll_deg,yaw_deg,heading_deg,qw,qx,qy,qz,status";
+        let plain =
+            format!("# c\n{header}\n5,1,-2,30,330,1,0,0,0,coarse\n6,1,-2,30,330,1,0,0,0,aligned\n");
+        let expected = read_attitude_csv(plain.as_bytes()).unwrap();
+        assert_eq!(expected.len(), 2);
+        assert_eq!(expected[1].status, "aligned");
+        for text in [
+            format!("\u{feff}{plain}"),
+            format!("\u{feff}{}", plain.replace('\n', "\r\n")),
+            format!(
+                "\u{feff}{header}\r\n5,1,-2,30,330,1,0,0,0,coarse\r\n6,1,-2,30,330,1,0,0,0,aligned"
+            ),
+        ] {
+            assert_eq!(
+                read_attitude_csv(text.as_bytes()).unwrap(),
+                expected,
+                "{text:?}"
+            );
+        }
+        let text = format!("\u{feff}# c\r\n{header}\r\n5,1,-2,x,330,1,0,0,0,coarse\r\n");
+        let err = read_attitude_csv(text.as_bytes()).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "line 3, column 'yaw_deg': 'x' is not a number"
+        );
     }
 }

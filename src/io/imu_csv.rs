@@ -4,7 +4,9 @@
 //! `t,dtx,dty,dtz,dvx,dvy,dvz` (increments in rad and m/s over the interval ending at t, s) or
 //! `t,gx,gy,gz,ax,ay,az` (rates in rad/s and specific force in m/s²). Body frame Right-Forward-Up.
 //! The interval of a row is its time minus the previous row's; the first row takes the second's interval.
+//! Lines end in LF or CRLF; a UTF-8 byte-order mark at the start of the file is ignored.
 
+use super::text::TextLines;
 use super::{FormatError, IoError};
 use crate::imu::{ImuSample, SampleKind};
 use nalgebra::Vector3;
@@ -18,7 +20,7 @@ type Row = (usize, f64, Vector3<f64>, Vector3<f64>);
 
 /// Streaming reader of the IMU CSV: yields samples in file order, or the first error with its line.
 pub struct ImuCsvReader<R: BufRead> {
-    lines: std::io::Lines<R>,
+    lines: TextLines<R>,
     line_no: usize,
     kind: SampleKind,
     /// Index of each of the 7 wanted columns in a row.
@@ -35,14 +37,14 @@ pub struct ImuCsvReader<R: BufRead> {
 impl<R: BufRead> ImuCsvReader<R> {
     /// Reads comments and the header.
     pub fn new(reader: R) -> Result<Self, IoError> {
-        let mut lines = reader.lines();
+        let mut lines = TextLines::new(reader);
         let mut line_no = 0;
         let header = loop {
-            line_no += 1;
             match lines.next() {
-                None => return Err(format_error(line_no, None, "no header line").into()),
+                None => return Err(format_error(line_no + 1, None, "no header line").into()),
                 Some(line) => {
-                    let line = line?;
+                    let (n, line) = line?;
+                    line_no = n;
                     let trimmed = line.trim();
                     if !(trimmed.is_empty() || trimmed.starts_with('#')) {
                         break line;
@@ -90,11 +92,11 @@ impl<R: BufRead> ImuCsvReader<R> {
 
     fn next_row(&mut self) -> Option<Result<Row, IoError>> {
         loop {
-            self.line_no += 1;
-            let line = match self.lines.next()? {
+            let (n, line) = match self.lines.next()? {
                 Ok(l) => l,
-                Err(e) => return Some(Err(e.into())),
+                Err(e) => return Some(Err(e)),
             };
+            self.line_no = n;
             let trimmed = line.trim();
             if trimmed.is_empty() || trimmed.starts_with('#') {
                 continue;
@@ -304,6 +306,34 @@ mod tests {
             err.to_string(),
             "line 2, column 'dtx': 'NaN' is not a finite number"
         );
+    }
+
+    #[test]
+    fn a_byte_order_mark_and_crlf_line_ends_are_accepted() {
+        let plain = "# c\nt,dtx,dty,dtz,dvx,dvy,dvz\n0.01,1,2,3,4,5,6\n0.02,1,2,3,4,5,6\n";
+        let expected = read(plain).unwrap();
+        assert_eq!(expected.len(), 2);
+        for text in [
+            format!("\u{feff}{plain}"),
+            plain.replace('\n', "\r\n"),
+            format!("\u{feff}{}", plain.replace('\n', "\r\n")),
+            // The BOM before the header itself, and a last line without its end.
+            "\u{feff}t,dtx,dty,dtz,dvx,dvy,dvz\r\n0.01,1,2,3,4,5,6\r\n0.02,1,2,3,4,5,6".to_owned(),
+        ] {
+            assert_eq!(read(&text).unwrap(), expected, "{text:?}");
+        }
+        // Line numbers are unchanged by either.
+        let err = read(
+            "\u{feff}# c\r\nt,dtx,dty,dtz,dvx,dvy,dvz\r\n0.01,0,0,0,0,0,0\r\n0.02,0,x,0,0,0,0\r\n",
+        )
+        .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "line 4, column 'dty': 'x' is not a finite number"
+        );
+        // A BOM anywhere else is not ignored.
+        let err = read("\n\u{feff}t,dtx,dty,dtz,dvx,dvy,dvz\n").unwrap_err();
+        assert!(err.to_string().starts_with("line 2: header"), "{err}");
     }
 
     #[test]

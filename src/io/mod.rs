@@ -1,11 +1,14 @@
 //! File formats, kept apart from the maths: the IMU CSV (read and write), the attitude CSV, the truth CSV,
-//! and binary recordings.
+//! and binary recordings; and how every output file is written ([`atomic`]: whole or not at all).
 
+pub mod atomic;
 mod attitude_csv;
 mod imu_csv;
 pub mod recording;
+mod text;
 mod truth_csv;
 
+pub use atomic::{commit_together, refuse_same_file, AtomicFile, NewDir, OutputError};
 pub use attitude_csv::{read_attitude_csv, AttitudeRow, AttitudeWriter};
 pub use imu_csv::{write_imu_csv, ImuCsvReader};
 pub use truth_csv::{read_truth_csv, write_truth_csv};

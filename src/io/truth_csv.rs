@@ -1,5 +1,7 @@
-//! The truth CSV `t,pitch_deg,roll_deg,yaw_deg` written by `sins-align simulate`.
+//! The truth CSV `t,pitch_deg,roll_deg,yaw_deg` written by `sins-align simulate`. Lines end in LF
+//! or CRLF; a UTF-8 byte-order mark at the start of the file is ignored.
 
+use super::text::TextLines;
 use super::{FormatError, IoError};
 use crate::attitude::Euler;
 use nalgebra::Vector3;
@@ -21,9 +23,8 @@ pub fn write_truth_csv<W: Write>(
 /// Reads the truth CSV into (t s, [pitch, roll, yaw] rad) rows.
 pub fn read_truth_csv<R: BufRead>(r: R) -> Result<Vec<(f64, Euler)>, IoError> {
     let mut rows = Vec::new();
-    for (n, line) in r.lines().enumerate() {
-        let line = line?;
-        let line_no = n + 1;
+    for line in TextLines::new(r) {
+        let (line_no, line) = line?;
         if line_no == 1 {
             if line.trim() != "t,pitch_deg,roll_deg,yaw_deg" {
                 let message = format!("header '{line}' is not t,pitch_deg,roll_deg,yaw_deg");
@@ -85,6 +86,30 @@ mod tests {
         assert_eq!(
             err.to_string(),
             "line 2, column 'roll_deg': 'x' is not a number"
+        );
+    }
+
+    #[test]
+    fn a_byte_order_mark_and_crlf_line_ends_are_accepted() {
+        let plain = "t,pitch_deg,roll_deg,yaw_deg\n0,1,-2,30\n0.5,1.5,-2,31\n";
+        let expected = read_truth_csv(plain.as_bytes()).unwrap();
+        assert_eq!(expected.len(), 2);
+        for text in [
+            format!("\u{feff}{plain}"),
+            format!("\u{feff}{}", plain.replace('\n', "\r\n")),
+            "t,pitch_deg,roll_deg,yaw_deg\r\n0,1,-2,30\r\n0.5,1.5,-2,31".to_owned(),
+        ] {
+            assert_eq!(
+                read_truth_csv(text.as_bytes()).unwrap(),
+                expected,
+                "{text:?}"
+            );
+        }
+        let err = read_truth_csv("\u{feff}t,pitch_deg,roll_deg,yaw_deg\r\n0,1,y,30\r\n".as_bytes())
+            .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "line 2, column 'roll_deg': 'y' is not a number"
         );
     }
 }
