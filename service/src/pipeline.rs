@@ -818,7 +818,7 @@ mod tests {
         assert!(
             expected.iter().filter(|e| e.is_some()).count() > input.len() / 2,
             "{}: too few estimates to compare",
-            method.name
+            method.config.method.name()
         );
         for parallel in [false, true] {
             let outputs = through_pipeline(method, parallel, input, restart_at);
@@ -828,9 +828,10 @@ mod tests {
                 assert_eq!(answer.id, input[k].0, "answers in input order");
                 // `==` on every f64 of the estimate: bit-identical, not merely close.
                 assert_eq!(
-                    &answer.estimate, want,
+                    &answer.estimate,
+                    want,
                     "{} parallel={parallel}: sample {k} differs",
-                    method.name
+                    method.config.method.name()
                 );
             }
             assert!(

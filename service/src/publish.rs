@@ -395,6 +395,7 @@ mod tests {
             },
             elapsed_s: t,
             estimate,
+            finding: None,
         }
     }
 

@@ -14,6 +14,7 @@
 //! the previous interval (the first row takes the second's); otherwise (a hole, a repeated or a
 //! backward time) the row keeps the previous interval and its time tells the policy what happened.
 
+use super::text::TextLines;
 use super::{FormatError, IoError};
 use crate::imu::{ImuSample, SampleKind};
 use crate::io::recording::ImuRecord;
@@ -58,7 +59,7 @@ impl CsvMetadata {
 
 /// Streaming reader of the IMU CSV: yields records in file order, or the first syntax error with its line.
 pub struct ImuCsvReader<R: BufRead> {
-    lines: std::io::Lines<R>,
+    lines: TextLines<R>,
     line_no: usize,
     kind: SampleKind,
     metadata: CsvMetadata,
@@ -78,20 +79,15 @@ pub struct ImuCsvReader<R: BufRead> {
 impl<R: BufRead> ImuCsvReader<R> {
     /// Reads comments and the header.
     pub fn new(reader: R) -> Result<Self, IoError> {
-        let mut lines = reader.lines();
+        let mut lines = TextLines::new(reader);
         let mut line_no = 0;
         let mut metadata = CsvMetadata::default();
         let header = loop {
-            line_no += 1;
             match lines.next() {
-                None => return Err(format_error(line_no, None, "no header line").into()),
+                None => return Err(format_error(line_no + 1, None, "no header line").into()),
                 Some(line) => {
-                    let line = line?;
-                    let line = if line_no == 1 {
-                        line.strip_prefix('\u{feff}').unwrap_or(&line).to_owned()
-                    } else {
-                        line
-                    };
+                    let (n, line) = line?;
+                    line_no = n;
                     let trimmed = line.trim();
                     if let Some(comment) = trimmed.strip_prefix('#') {
                         metadata.read_comment(comment);
@@ -148,11 +144,11 @@ impl<R: BufRead> ImuCsvReader<R> {
 
     fn next_row(&mut self) -> Option<Result<Row, IoError>> {
         loop {
-            self.line_no += 1;
-            let line = match self.lines.next()? {
+            let (n, line) = match self.lines.next()? {
                 Ok(l) => l,
-                Err(e) => return Some(Err(e.into())),
+                Err(e) => return Some(Err(e)),
             };
+            self.line_no = n;
             let trimmed = line.trim();
             if trimmed.is_empty() || trimmed.starts_with('#') {
                 continue;
@@ -416,6 +412,31 @@ mod tests {
         let err =
             read("t,dtx,dty,dtz,dvx,dvy,dvz\n-1,0,0,0,0,0,0\n0.02,0,0,0,0,0,0\n").unwrap_err();
         assert!(err.to_string().contains("time -1 s is not in"), "{err}");
+    }
+
+    #[test]
+    fn a_byte_order_mark_and_crlf_line_ends_are_accepted() {
+        let plain = "# c\nt,dtx,dty,dtz,dvx,dvy,dvz\n0.01,1,2,3,4,5,6\n0.02,1,2,3,4,5,6\n";
+        let expected = read(plain).unwrap();
+        assert_eq!(expected.len(), 2);
+        for text in [
+            format!("\u{feff}{plain}"),
+            plain.replace('\n', "\r\n"),
+            format!("\u{feff}{}", plain.replace('\n', "\r\n")),
+            // The BOM before the header itself, and a last line without its end.
+            "\u{feff}t,dtx,dty,dtz,dvx,dvy,dvz\r\n0.01,1,2,3,4,5,6\r\n0.02,1,2,3,4,5,6".to_owned(),
+        ] {
+            assert_eq!(read(&text).unwrap(), expected, "{text:?}");
+        }
+        // Line numbers are unchanged by either.
+        let err = read(
+            "\u{feff}# c\r\nt,dtx,dty,dtz,dvx,dvy,dvz\r\n0.01,0,0,0,0,0,0\r\n0.02,0,x,0,0,0,0\r\n",
+        )
+        .unwrap_err();
+        assert_eq!(err.to_string(), "line 4, column 'dty': 'x' is not a number");
+        // A BOM anywhere else is not ignored.
+        let err = read("\n\u{feff}t,dtx,dty,dtz,dvx,dvy,dvz\n").unwrap_err();
+        assert!(err.to_string().starts_with("line 2: header"), "{err}");
     }
 
     #[test]
