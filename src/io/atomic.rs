@@ -256,11 +256,13 @@ impl NewDir {
             missing.push(d.to_owned());
             p = d.parent();
         }
+        // Dropped on an error: removes what create_dir_all made before it failed.
+        let new = NewDir { created: missing };
         fs::create_dir_all(dir).map_err(|source| OutputError::Create {
             path: dir.to_owned(),
             source,
         })?;
-        Ok(NewDir { created: missing })
+        Ok(new)
     }
 
     /// Keeps the directories.
@@ -272,10 +274,8 @@ impl NewDir {
 impl Drop for NewDir {
     fn drop(&mut self) {
         for d in &self.created {
-            // Fails, and stops, at the first directory that is not empty.
-            if fs::remove_dir(d).is_err() {
-                break;
-            }
+            // Fails, harmlessly, for a directory that is not empty (or was never made).
+            let _ = fs::remove_dir(d);
         }
     }
 }
@@ -445,6 +445,17 @@ mod tests {
         // A path whose parent is a file.
         fs::write(s.0.join("file"), "").unwrap();
         assert!(NewDir::create(&s.0.join("file/sub")).is_err());
+        assert_eq!(s.names(), ["file", "x"]);
+        // A failure after the first levels were made removes them.
+        let long = s.0.join("made").join("n".repeat(300));
+        assert!(NewDir::create(&long).is_err());
+        assert_eq!(s.names(), ["file", "x"]);
+        // A directory that is not empty stays.
+        let other = s.0.join("a/b");
+        let dir = NewDir::create(&other).unwrap();
+        fs::write(other.join("kept"), "").unwrap();
+        drop(dir);
+        assert!(other.join("kept").is_file());
     }
 
     #[test]
