@@ -4,13 +4,14 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 
 use crate::error::ClientError;
-use crate::services::{open_or_create_control, RESTART_EVENT};
+use crate::services::{open_or_create_control, Mismatch, RESTART_EVENT};
 use crate::{create_node, DEFAULT_NODE_NAME};
 
 /// Listens for restart requests on `P/control` (used by `alignd`).
 pub struct ControlListener {
     service: String,
     listener: Listener<ipc::Service>,
+    mismatches: Vec<Mismatch>,
 }
 
 impl ControlListener {
@@ -33,6 +34,7 @@ impl ControlListener {
         Ok(Self {
             service: control.name,
             listener,
+            mismatches: control.mismatches,
         })
     }
 
@@ -52,6 +54,12 @@ impl ControlListener {
     /// The service name, e.g. `sins-align/control`.
     pub fn service_name(&self) -> &str {
         &self.service
+    }
+
+    /// Settings of `P/control`, created by another process, smaller than this crate asks for;
+    /// the caller should warn about each.
+    pub fn qos_mismatches(&self) -> &[Mismatch] {
+        &self.mismatches
     }
 }
 

@@ -12,6 +12,8 @@ use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateE
 use iceoryx2::service::service_name::ServiceNameError;
 use iceoryx2::waitset::{WaitSetAttachmentError, WaitSetCreateError, WaitSetRunError};
 
+use crate::services::{InvalidPrefix, Mismatch};
+
 /// What failed, on which iceoryx2 node or service, and the iceoryx2 error behind it.
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
@@ -33,6 +35,10 @@ pub enum ClientError {
         #[source]
         source: NodeCreationFailure,
     },
+    /// The service prefix is empty, too long or has characters outside the allowed set
+    /// ([`validate_prefix`](crate::services::validate_prefix)).
+    #[error(transparent)]
+    InvalidPrefix(#[from] InvalidPrefix),
     /// The service prefix gives an invalid iceoryx2 service name.
     #[error("invalid iceoryx2 service name {service:?}")]
     ServiceName {
@@ -42,9 +48,11 @@ pub enum ClientError {
         #[source]
         source: ServiceNameError,
     },
-    /// The publish-subscribe service could not be opened or created. An `IncompatibleTypes` or
-    /// `DoesNotSupport...` cause means another process created it with another payload type or
-    /// with less QoS than [`services`](crate::services) asks for.
+    /// The publish-subscribe service could not be opened or created. An `IncompatibleTypes`
+    /// cause means another process created it with another payload type name, size or
+    /// alignment (for example a peer built against another layout version). Smaller QoS is
+    /// [`ClientError::IncompatibleService`] or a mismatch list instead (see
+    /// [`services`](crate::services)).
     #[error("cannot open or create publish-subscribe service {service:?}")]
     OpenPubSub {
         /// The service name.
@@ -52,6 +60,25 @@ pub enum ClientError {
         /// Why.
         #[source]
         source: PublishSubscribeOpenOrCreateError,
+    },
+    /// Another process created the service with a setting this side cannot work with: a
+    /// smaller `subscriber_max_buffer_size` on `P/imu`, or another `safe_overflow`.
+    #[error(
+        "service {:?} was created by another process with {} = {} ({needed_by} needs {}): \
+         stop the processes that use it{}, so that it is created anew with the sins-align QoS",
+        .mismatch.service,
+        .mismatch.setting,
+        .mismatch.found,
+        .mismatch.wanted,
+        users_list(.users)
+    )]
+    IncompatibleService {
+        /// The setting, the value found and the value needed.
+        mismatch: Mismatch,
+        /// The iceoryx2 node name of this side, e.g. `alignd`.
+        needed_by: String,
+        /// The other live nodes on the service, `name (pid N)`.
+        users: Vec<String>,
     },
     /// The event service could not be opened or created.
     #[error("cannot open or create event service {service:?}")]
@@ -70,6 +97,29 @@ pub enum ClientError {
         /// Why.
         #[source]
         source: PublisherCreateError,
+    },
+    /// The single publisher of `P/attitude` or `P/status` is taken: another `alignd` serves this
+    /// prefix.
+    #[error(
+        "another alignd already serves prefix {prefix:?} (it publishes on {service:?}); stop it \
+         or choose another --service-prefix"
+    )]
+    AlreadyServed {
+        /// The service prefix.
+        prefix: String,
+        /// The service whose publisher is taken.
+        service: String,
+    },
+    /// All publishers `P/imu` allows are taken (a sensor driver and `sensor-replay`, say).
+    #[error(
+        "service {service:?} already has the {max_publishers} publisher(s) it allows: another \
+         IMU source (a sensor driver or sensor-replay) is publishing on it"
+    )]
+    PublishersTaken {
+        /// The service name.
+        service: String,
+        /// Its `max_publishers`.
+        max_publishers: usize,
     },
     /// No subscriber port could be created (for example `max_subscribers` is reached).
     #[error("cannot create a subscriber on service {service:?}")]
@@ -167,6 +217,15 @@ pub enum ClientError {
         /// The service that was being waited on.
         service: String,
     },
+}
+
+/// `" (iceoryx2 nodes: a (pid 1), b (pid 2))"`, or nothing when none are known.
+fn users_list(users: &[String]) -> String {
+    if users.is_empty() {
+        String::new()
+    } else {
+        format!(" (iceoryx2 nodes: {})", users.join(", "))
+    }
 }
 
 impl ClientError {

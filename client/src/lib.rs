@@ -19,7 +19,9 @@
 //!   iceoryx2 itself refuses a peer whose name, size or alignment differ.
 //! * **Services and QoS** ([`services`]) live in one place. Every side calls the same
 //!   `open_or_create_*` helper with the same constants, so whoever starts first creates the
-//!   service with the right buffer sizes and no opener ever asks for more than the creator set.
+//!   service with the right buffer sizes. A service another process created with less is
+//!   opened as it is when it can work (each port's `qos_mismatches()` lists what it lacks, for
+//!   a warning) and refused with [`ClientError::IncompatibleService`] when it cannot.
 //! * **Ports** follow iceoryx2's examples: a publisher sends, then notifies the same-named event
 //!   service; a subscriber in [`WaitMode::Event`] sleeps in a WaitSet attached to that event's
 //!   listener, or spins on `receive()` in [`WaitMode::BusyPoll`] for the lowest latency.
@@ -31,6 +33,10 @@
 //!   daemon that owns its signals). Ports keep what they need of the node alive themselves.
 //!
 //! ## Services (prefix `P`, default [`DEFAULT_PREFIX`] = `"sins-align"`)
+//!
+//! A prefix is one or more names of ASCII letters, digits, `-`, `_` and `.` separated by `/`, at
+//! most [`services::MAX_PREFIX_LEN`] (246) bytes; every `open*` checks it with
+//! [`validate_prefix`], and binaries check their `--service-prefix` with [`parse_prefix`].
 //!
 //! | service      | pattern        | payload          | publishers | subscribers | history | buffer | safe overflow |
 //! |--------------|----------------|------------------|-----------:|------------:|--------:|-------:|---------------|
@@ -71,12 +77,14 @@
 //! | 40 | `q_b_n` (w, x, y, z) | [f64; 4] | | 140 | `method` | [u8; 16] |
 //! | 72 | `pitch_deg` | f64 | | 156 | `reserved` | [u8; 4] |
 //!
-//! [`AlignStatus`], 160 bytes: `layout_version` u32 @0, `state` u32 @4, then u64 counters
+//! [`AlignStatus`] (layout version 2), 176 bytes: `layout_version` u32 @0, `state` u32 @4, then u64 counters
 //! `received` @8, `accepted` @16, `rejected_total` @24, `rejected_non_finite` @32,
 //! `rejected_out_of_range` @40, `rejected_time_backwards` @48, `rejected_bad_interval` @56,
 //! `rejected_bad_layout` @64, `gaps` @72, `missing_samples` @80, `published` @88, `dropped` @96,
 //! `restarts` @104, `elapsed_s` f64 @112, then u64 `latency_p50_ns` @120, `latency_p90_ns` @128,
-//! `latency_p99_ns` @136, `latency_max_ns` @144, `latency_count` @152.
+//! `latency_p99_ns` @136, `latency_max_ns` @144, `latency_count` @152, then the daemon's
+//! `CLOCK_MONOTONIC` in ns: `publish_ns` @160 (when it published this status) and `started_ns`
+//! @168 (when it started).
 //!
 //! ## Latency
 //!
@@ -124,7 +132,9 @@ pub use clock::monotonic_ns;
 pub use control::{request_restart, ControlListener};
 pub use error::ClientError;
 pub use publisher::{AttitudePublisher, ImuPublisher, StatusPublisher};
-pub use services::{DEFAULT_PREFIX, RESTART_EVENT};
+pub use services::{
+    parse_prefix, validate_prefix, InvalidPrefix, Mismatch, DEFAULT_PREFIX, RESTART_EVENT,
+};
 pub use subscriber::{AttitudeSubscriber, ImuSubscriber, StatusSubscriber, Subscriber, WaitMode};
 pub use wire::{
     AlignState, AlignStatus, AttitudeSample, ImuSample, SampleKind, ATTITUDE_LAYOUT_VERSION,

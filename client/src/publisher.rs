@@ -1,33 +1,69 @@
 //! Publishers: send a sample, then notify the same-named event service.
 
 use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::prelude::*;
 
 use crate::clock::monotonic_ns;
 use crate::error::ClientError;
-use crate::services::Topic;
+use crate::services::{Mismatch, Topic};
 use crate::wire::{AlignStatus, AttitudeSample, ImuSample};
 use crate::{create_node, DEFAULT_NODE_NAME};
+
+/// Who may publish on a service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Publishers {
+    /// Only one `alignd` per prefix (`P/attitude`, `P/status`): any other publisher on the
+    /// service means another `alignd` serves the prefix.
+    OneAlignd,
+    /// Up to the service's `max_publishers` sources (`P/imu`).
+    Shared,
+}
 
 /// A publisher and the notifier that wakes event-mode subscribers.
 struct Sender<T: Topic> {
     service: String,
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
+    mismatches: Vec<Mismatch>,
 }
 
 impl<T: Topic> Sender<T> {
-    fn open(node: &Node<ipc::Service>, prefix: &str) -> Result<Self, ClientError> {
+    fn open(
+        node: &Node<ipc::Service>,
+        prefix: &str,
+        publishers: Publishers,
+    ) -> Result<Self, ClientError> {
         let service = T::open_or_create(node, prefix)?;
+        let already_served = || ClientError::AlreadyServed {
+            prefix: prefix.to_owned(),
+            service: service.name.clone(),
+        };
         let publisher = service
             .samples
             .publisher_builder()
             .create()
-            .map_err(|source| ClientError::CreatePublisher {
-                service: service.name.clone(),
-                source,
+            .map_err(|source| match (source, publishers) {
+                (PublisherCreateError::ExceedsMaxSupportedPublishers, Publishers::OneAlignd) => {
+                    already_served()
+                }
+                (PublisherCreateError::ExceedsMaxSupportedPublishers, Publishers::Shared) => {
+                    ClientError::PublishersTaken {
+                        service: service.name.clone(),
+                        max_publishers: service.samples.static_config().max_publishers(),
+                    }
+                }
+                (source, _) => ClientError::CreatePublisher {
+                    service: service.name.clone(),
+                    source,
+                },
             })?;
+        // A service created by another process may allow more than one publisher.
+        if publishers == Publishers::OneAlignd
+            && service.samples.dynamic_config().number_of_publishers() > 1
+        {
+            return Err(already_served());
+        }
         let notifier = service
             .events
             .notifier_builder()
@@ -40,6 +76,7 @@ impl<T: Topic> Sender<T> {
             service: service.name,
             publisher,
             notifier,
+            mismatches: service.mismatches,
         })
     }
 
@@ -75,10 +112,11 @@ impl ImuPublisher {
         Self::open_with_node(&create_node(DEFAULT_NODE_NAME)?, prefix)
     }
 
-    /// Opens `P/imu` on the caller's node.
+    /// Opens `P/imu` on the caller's node. Fails with [`ClientError::PublishersTaken`] when the
+    /// service's publishers are all taken.
     pub fn open_with_node(node: &Node<ipc::Service>, prefix: &str) -> Result<Self, ClientError> {
         Ok(Self {
-            sender: Sender::open(node, prefix)?,
+            sender: Sender::open(node, prefix, Publishers::Shared)?,
         })
     }
 
@@ -99,6 +137,12 @@ impl ImuPublisher {
     pub fn service_name(&self) -> &str {
         &self.sender.service
     }
+
+    /// Settings of a service created by another process that give less than this crate asks
+    /// for (see [`services`](crate::services)); the caller should warn about each.
+    pub fn qos_mismatches(&self) -> &[Mismatch] {
+        &self.sender.mismatches
+    }
 }
 
 /// Publishes [`AttitudeSample`]s on `P/attitude` (used by `alignd`, the only publisher).
@@ -113,10 +157,11 @@ impl AttitudePublisher {
         Self::open_with_node(&create_node(DEFAULT_NODE_NAME)?, prefix)
     }
 
-    /// Opens `P/attitude` on the caller's node.
+    /// Opens `P/attitude` on the caller's node. Fails with [`ClientError::AlreadyServed`] when
+    /// the service has another publisher: another `alignd` serves the prefix.
     pub fn open_with_node(node: &Node<ipc::Service>, prefix: &str) -> Result<Self, ClientError> {
         Ok(Self {
-            sender: Sender::open(node, prefix)?,
+            sender: Sender::open(node, prefix, Publishers::OneAlignd)?,
             next_seq: 0,
         })
     }
@@ -139,11 +184,19 @@ impl AttitudePublisher {
     pub fn service_name(&self) -> &str {
         &self.sender.service
     }
+
+    /// Settings of a service created by another process that give less than this crate asks
+    /// for (see [`services`](crate::services)); the caller should warn about each.
+    pub fn qos_mismatches(&self) -> &[Mismatch] {
+        &self.sender.mismatches
+    }
 }
 
 /// Publishes [`AlignStatus`] on `P/status` (used by `alignd`, about once per second).
 pub struct StatusPublisher {
     sender: Sender<AlignStatus>,
+    /// [`monotonic_ns`] when this publisher opened.
+    started_ns: u64,
 }
 
 impl StatusPublisher {
@@ -152,15 +205,27 @@ impl StatusPublisher {
         Self::open_with_node(&create_node(DEFAULT_NODE_NAME)?, prefix)
     }
 
-    /// Opens `P/status` on the caller's node.
+    /// Opens `P/status` on the caller's node. Fails with [`ClientError::AlreadyServed`] when
+    /// the service has another publisher: another `alignd` serves the prefix. The time of
+    /// opening becomes the `started_ns` of every status published.
     pub fn open_with_node(node: &Node<ipc::Service>, prefix: &str) -> Result<Self, ClientError> {
         Ok(Self {
-            sender: Sender::open(node, prefix)?,
+            sender: Sender::open(node, prefix, Publishers::OneAlignd)?,
+            started_ns: monotonic_ns(),
         })
     }
 
-    /// Sends the status and notifies.
-    pub fn publish(&self, status: AlignStatus) -> Result<(), ClientError> {
+    /// Stamps `publish_ns` with [`monotonic_ns`] and `started_ns` with the time this publisher
+    /// opened, sends the status and notifies.
+    pub fn publish(&self, mut status: AlignStatus) -> Result<(), ClientError> {
+        status.publish_ns = monotonic_ns();
+        status.started_ns = self.started_ns;
+        self.publish_raw(status)
+    }
+
+    /// Sends the status exactly as given (`publish_ns` and `started_ns` included) and
+    /// notifies; for tests.
+    pub fn publish_raw(&self, status: AlignStatus) -> Result<(), ClientError> {
         self.sender.send(status)?;
         self.sender.notify()
     }
@@ -168,5 +233,11 @@ impl StatusPublisher {
     /// The service name, e.g. `sins-align/status`.
     pub fn service_name(&self) -> &str {
         &self.sender.service
+    }
+
+    /// Settings of a service created by another process that give less than this crate asks
+    /// for (see [`services`](crate::services)); the caller should warn about each.
+    pub fn qos_mismatches(&self) -> &[Mismatch] {
+        &self.sender.mismatches
     }
 }

@@ -5,10 +5,11 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe;
 use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::error::ClientError;
-use crate::services::Topic;
+use crate::services::{Mismatch, Topic};
 use crate::wire::{AlignStatus, AttitudeSample, ImuSample};
 use crate::{create_node, DEFAULT_NODE_NAME};
 
@@ -48,6 +49,9 @@ const SIGNAL_CHECK_PERIOD: Duration = Duration::from_millis(1);
 /// The underlying iceoryx2 ports are `!Send`: open the subscriber on the thread that uses it.
 pub struct Subscriber<T: Topic> {
     service: String,
+    /// The service, for its publisher count.
+    samples: publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    mismatches: Vec<Mismatch>,
     subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
     /// The event listener in [`WaitMode::Event`], `None` when busy polling.
     listener: Option<Listener<ipc::Service>>,
@@ -102,6 +106,8 @@ impl<T: Topic> Subscriber<T> {
             })?;
         Ok(Self {
             service: name,
+            samples: service.samples,
+            mismatches: service.mismatches,
             subscriber,
             listener,
             waitset,
@@ -158,6 +164,18 @@ impl<T: Topic> Subscriber<T> {
     /// The service name, e.g. `sins-align/attitude`.
     pub fn service_name(&self) -> &str {
         &self.service
+    }
+
+    /// Publishers on the service now, including those of processes that died and were not
+    /// cleaned up yet. 0 on `P/attitude` or `P/status` means no `alignd` serves the prefix.
+    pub fn publishers(&self) -> usize {
+        self.samples.dynamic_config().number_of_publishers()
+    }
+
+    /// Settings of a service created by another process that give less than this crate asks
+    /// for (see [`services`](crate::services)); the caller should warn about each.
+    pub fn qos_mismatches(&self) -> &[Mismatch] {
+        &self.mismatches
     }
 
     fn drain(&mut self) -> Result<(), ClientError> {

@@ -17,8 +17,8 @@ use iceoryx2::prelude::ZeroCopySend;
 pub const IMU_LAYOUT_VERSION: u32 = 1;
 /// Layout revision of [`AttitudeSample`].
 pub const ATTITUDE_LAYOUT_VERSION: u32 = 1;
-/// Layout revision of [`AlignStatus`].
-pub const STATUS_LAYOUT_VERSION: u32 = 1;
+/// Layout revision of [`AlignStatus`]. 2 added `publish_ns` and `started_ns`.
+pub const STATUS_LAYOUT_VERSION: u32 = 2;
 
 /// Length of [`AttitudeSample::method`] in bytes.
 pub const METHOD_LEN: usize = 16;
@@ -334,12 +334,17 @@ impl Default for AttitudeSample {
 
 /// Daemon health and counters, published by `alignd` on `P/status` about once per second.
 ///
-/// iceoryx2 type name `"sins_align::AlignStatus"`, 160 bytes, alignment 8. Counters count since
+/// iceoryx2 type name `"sins_align::AlignStatus"`, 176 bytes, alignment 8. Counters count since
 /// the daemon started; latency is IMU `send_ns` → attitude publish on the daemon's clock.
+///
+/// `publish_ns` tells a reader how old a status is (`monotonic_ns() - publish_ns`, the same
+/// clock in every process): with history 1 on `P/status`, the first status a subscriber gets
+/// can be one published long ago. `started_ns` is the same in every status of one daemon run
+/// and changes when the daemon is restarted.
 ///
 /// | offset | size | field                     | type  | unit / meaning                                       |
 /// |-------:|-----:|---------------------------|-------|------------------------------------------------------|
-/// |      0 |    4 | `layout_version`          | `u32` | [`STATUS_LAYOUT_VERSION`] (= 1)                      |
+/// |      0 |    4 | `layout_version`          | `u32` | [`STATUS_LAYOUT_VERSION`] (= 2)                      |
 /// |      4 |    4 | `state`                   | `u32` | [`AlignState`]                                       |
 /// |      8 |    8 | `received`                | `u64` | IMU samples received                                 |
 /// |     16 |    8 | `accepted`                | `u64` | IMU samples accepted                                 |
@@ -360,6 +365,8 @@ impl Default for AttitudeSample {
 /// |    136 |    8 | `latency_p99_ns`          | `u64` | 99th percentile, ns                                  |
 /// |    144 |    8 | `latency_max_ns`          | `u64` | maximum, ns                                          |
 /// |    152 |    8 | `latency_count`           | `u64` | latency measurements behind the percentiles          |
+/// |    160 |    8 | `publish_ns`              | `u64` | daemon's `CLOCK_MONOTONIC` at publish, ns            |
+/// |    168 |    8 | `started_ns`              | `u64` | daemon's `CLOCK_MONOTONIC` at start-up, ns           |
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("sins_align::AlignStatus")]
 #[repr(C)]
@@ -406,15 +413,35 @@ pub struct AlignStatus {
     pub latency_max_ns: u64,
     /// Number of latency measurements behind the percentiles.
     pub latency_count: u64,
+    /// `CLOCK_MONOTONIC` of the daemon when it published this status, ns (stamped by
+    /// [`StatusPublisher::publish`](crate::StatusPublisher::publish)).
+    pub publish_ns: u64,
+    /// `CLOCK_MONOTONIC` of the daemon when it started (opened its status publisher), ns: the
+    /// same in every status of one daemon run.
+    pub started_ns: u64,
 }
 
-const _: () = assert!(size_of::<AlignStatus>() == 160);
+const _: () = assert!(size_of::<AlignStatus>() == 176);
 const _: () = assert!(align_of::<AlignStatus>() == 8);
 
 impl AlignStatus {
     /// The `state` field, or the unknown wire value.
     pub fn state(&self) -> Result<AlignState, u32> {
         AlignState::try_from(self.state)
+    }
+
+    /// How long ago, on the clock [`monotonic_ns`](crate::monotonic_ns) at `now_ns`, the daemon
+    /// published this status; `None` for a status without `publish_ns` (0) or from the future.
+    pub fn age_ns(&self, now_ns: u64) -> Option<u64> {
+        if self.publish_ns == 0 {
+            return None;
+        }
+        now_ns.checked_sub(self.publish_ns)
+    }
+
+    /// How long the daemon had been running when it published this status, ns.
+    pub fn uptime_ns(&self) -> u64 {
+        self.publish_ns.saturating_sub(self.started_ns)
     }
 }
 
@@ -443,6 +470,8 @@ impl Default for AlignStatus {
             latency_p99_ns: 0,
             latency_max_ns: 0,
             latency_count: 0,
+            publish_ns: 0,
+            started_ns: 0,
         }
     }
 }
@@ -509,13 +538,29 @@ mod tests {
             (offset_of!(AlignStatus, latency_p99_ns), 136),
             (offset_of!(AlignStatus, latency_max_ns), 144),
             (offset_of!(AlignStatus, latency_count), 152),
+            (offset_of!(AlignStatus, publish_ns), 160),
+            (offset_of!(AlignStatus, started_ns), 168),
         ];
         assert_eq!(offset_of!(AlignStatus, layout_version), 0);
         assert_eq!(offset_of!(AlignStatus, state), 4);
         for (actual, expected) in u64_fields {
             assert_eq!(actual, expected);
         }
-        assert_eq!(size_of::<AlignStatus>(), 160);
+        assert_eq!(size_of::<AlignStatus>(), 176);
+        assert_eq!(align_of::<AlignStatus>(), 8);
+    }
+
+    #[test]
+    fn status_age_and_uptime_come_from_the_daemon_clock() {
+        let status = AlignStatus {
+            publish_ns: 5_000,
+            started_ns: 1_000,
+            ..AlignStatus::default()
+        };
+        assert_eq!(status.age_ns(7_500), Some(2_500));
+        assert_eq!(status.age_ns(4_000), None);
+        assert_eq!(status.uptime_ns(), 4_000);
+        assert_eq!(AlignStatus::default().age_ns(7_500), None);
     }
 
     #[test]

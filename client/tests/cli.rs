@@ -207,7 +207,154 @@ fn watch_fails_when_nothing_arrives_within_the_timeout() {
         &prefix,
     ]));
     assert_eq!(status.code(), Some(1));
-    assert!(stderr.contains(&format!("{prefix}/attitude")), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "no alignd on prefix \"{prefix}\" (nothing received on {prefix}/attitude in 0.2 s)"
+        )),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn status_without_alignd_gives_up_after_its_default_timeout() {
+    let prefix = unique_prefix("no-alignd");
+    let start = Instant::now();
+    let (status, stdout, stderr) = finish(spawn(&["status", "--service-prefix", &prefix]));
+    let waited = start.elapsed();
+    assert_eq!(status.code(), Some(1), "{stdout} {stderr}");
+    assert!(
+        waited >= Duration::from_secs(5) && waited < Duration::from_secs(7),
+        "{waited:?}"
+    );
+    assert_eq!(
+        stderr.trim_end(),
+        format!(
+            "align-client: no alignd on prefix \"{prefix}\" (nothing received on \
+             {prefix}/status in 5 s)"
+        )
+    );
+}
+
+#[test]
+fn an_empty_or_malformed_prefix_is_a_usage_error() {
+    for (prefix, reason) in [
+        ("", "the service prefix is empty"),
+        ("a b", "contains ' '"),
+        ("a/", "has an empty"),
+    ] {
+        for command in ["status", "watch", "restart"] {
+            let (status, _, stderr) = finish(spawn(&[command, "--service-prefix", prefix]));
+            assert_eq!(status.code(), Some(2), "{command} {prefix:?}: {stderr}");
+            assert!(stderr.contains("--service-prefix"), "{stderr}");
+            assert!(stderr.contains(reason), "{stderr}");
+        }
+    }
+}
+
+#[test]
+fn status_skips_a_stale_status_and_shows_the_next_current_one() {
+    let prefix = unique_prefix("stale");
+    let child = spawn(&[
+        "status",
+        "--count",
+        "1",
+        "--max-age-s",
+        "3",
+        "--service-prefix",
+        &prefix,
+    ]);
+    let node = create_node("alignd-test").unwrap();
+    let service = open_or_create_status(&node, &prefix).unwrap();
+    wait_for_subscriber(|| service.samples.dynamic_config().number_of_subscribers());
+    let publisher = StatusPublisher::open_with_node(&node, &prefix).unwrap();
+    let now = sins_align_client::monotonic_ns();
+    publisher
+        .publish_raw(AlignStatus {
+            received: 1,
+            publish_ns: now - 10_000_000_000,
+            started_ns: now - 20_000_000_000,
+            ..AlignStatus::default()
+        })
+        .unwrap();
+    publisher
+        .publish(AlignStatus {
+            received: 2,
+            ..AlignStatus::default()
+        })
+        .unwrap();
+    let (status, stdout, stderr) = finish(child);
+    assert!(status.success(), "{status:?} {stderr}");
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 1, "{stdout}");
+    assert!(lines[0].contains(" received=2 "), "{}", lines[0]);
+    let age_s: f64 = lines[0]
+        .split("age_s=")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((0.0..3.0).contains(&age_s), "{}", lines[0]);
+}
+
+#[test]
+fn status_with_only_a_stale_status_says_so() {
+    let prefix = unique_prefix("only-stale");
+    let child = spawn(&[
+        "status",
+        "--count",
+        "1",
+        "--timeout-s",
+        "1",
+        "--service-prefix",
+        &prefix,
+    ]);
+    let node = create_node("alignd-test").unwrap();
+    let service = open_or_create_status(&node, &prefix).unwrap();
+    wait_for_subscriber(|| service.samples.dynamic_config().number_of_subscribers());
+    let publisher = StatusPublisher::open_with_node(&node, &prefix).unwrap();
+    publisher
+        .publish_raw(AlignStatus {
+            publish_ns: sins_align_client::monotonic_ns() - 10_000_000_000,
+            ..AlignStatus::default()
+        })
+        .unwrap();
+    let (status, stdout, stderr) = finish(child);
+    assert_eq!(status.code(), Some(1), "{stdout} {stderr}");
+    assert_eq!(stdout, "");
+    assert!(
+        stderr.contains(&format!(
+            "the alignd on prefix \"{prefix}\" sent nothing on {prefix}/status for 1 s \
+             (after 0 samples; skipped a stale sample published 10.0 s ago)"
+        )),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn watch_warns_about_a_service_created_with_default_qos() {
+    let prefix = unique_prefix("defaults");
+    let consumer = create_node("default-qos-consumer").unwrap();
+    let _created = consumer
+        .service_builder(&ServiceName::new(&format!("{prefix}/attitude")).unwrap())
+        .publish_subscribe::<AttitudeSample>()
+        .create()
+        .unwrap();
+    let (status, _, stderr) = finish(spawn(&[
+        "watch",
+        "--timeout-s",
+        "0.2",
+        "--service-prefix",
+        &prefix,
+    ]));
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "align-client: warning: service \"{prefix}/attitude\" was created by another \
+             process with subscriber_max_buffer_size = 2 (wanted 4096); opened it as it is"
+        )),
+        "{stderr}"
+    );
 }
 
 #[test]
@@ -237,9 +384,20 @@ fn status_prints_counters_and_latency() {
     assert!(line.starts_with("state=aligned elapsed_s=0.000 received=200 accepted=198 rejected_total=2 rejected_non_finite=2"), "{line}");
     assert!(line.contains("latency_p50_us=4.0"), "{line}");
     assert!(
-        line.ends_with("latency_max_us=61.5 latency_count=198"),
+        line.contains(" latency_max_us=61.5 latency_count=198 age_s="),
         "{line}"
     );
+    // Published just now by a publisher opened just before.
+    let field = |name: &str| -> f64 {
+        line.split(&format!(" {name}="))
+            .nth(1)
+            .and_then(|rest| rest.split(' ').next())
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert!((0.0..3.0).contains(&field("age_s")), "{line}");
+    assert!((0.0..3.0).contains(&field("uptime_s")), "{line}");
 }
 
 #[test]

@@ -197,9 +197,21 @@ fn status_round_trip_and_history_of_one() {
     };
     publisher.publish(after).unwrap();
     // The late subscriber is connected at the next publish and gets the history first.
-    assert_eq!(subscriber.recv_timeout(TIMEOUT).unwrap(), Some(before));
-    assert_eq!(subscriber.recv_timeout(TIMEOUT).unwrap(), Some(after));
+    let first = subscriber.recv_timeout(TIMEOUT).unwrap().unwrap();
+    let second = subscriber.recv_timeout(TIMEOUT).unwrap().unwrap();
     assert_eq!(subscriber.try_recv().unwrap(), None);
+    // Stamped by the publisher with its clock; otherwise as sent.
+    let unstamped = |s: AlignStatus| AlignStatus {
+        publish_ns: 0,
+        started_ns: 0,
+        ..s
+    };
+    assert_eq!(unstamped(first), before);
+    assert_eq!(unstamped(second), after);
+    assert!(first.started_ns > 0 && first.started_ns <= first.publish_ns);
+    assert!(first.publish_ns <= second.publish_ns);
+    assert_eq!(first.started_ns, second.started_ns);
+    assert!(second.age_ns(sins_align_client::monotonic_ns()).is_some());
     assert_eq!(subscriber.lost(), 0);
 }
 

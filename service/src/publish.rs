@@ -298,11 +298,29 @@ pub struct Publish {
 }
 
 impl Publish {
-    /// Opens the `P/attitude` and `P/status` publishers and the recording, if any.
+    /// Opens the `P/attitude` and `P/status` publishers and the recording, if any. Fails with
+    /// `ClientError::AlreadyServed` when another alignd publishes on them. Every status then
+    /// carries this daemon's clock: `StatusPublisher::publish` stamps `publish_ns`, and
+    /// `started_ns` with the time it opened here.
     pub fn open(settings: &Settings) -> anyhow::Result<Publish> {
         let node = create_node("alignd")?;
         let attitude = AttitudePublisher::open_with_node(&node, &settings.prefix)?;
         let status = StatusPublisher::open_with_node(&node, &settings.prefix)?;
+        // A consumer that created P/attitude or P/status first, with iceoryx2's defaults, gave
+        // them less (a 2-sample buffer, no history): they work, so say so and go on.
+        for m in attitude
+            .qos_mismatches()
+            .iter()
+            .chain(status.qos_mismatches())
+        {
+            warn!(
+                service = m.service,
+                setting = %m.setting,
+                found = %m.found,
+                wanted = %m.wanted,
+                "{m}; opened it as it is"
+            );
+        }
         let recorder = match &settings.record {
             Some(path) => Some(Recorder::create(path, settings)?),
             None => None,

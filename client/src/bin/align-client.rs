@@ -2,23 +2,25 @@
 
 use std::io::{self, Write};
 use std::process::ExitCode;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
-use anyhow::bail;
+use anyhow::{anyhow, bail};
 use clap::{Parser, Subcommand};
-use sins_align_client::services::{control_service, Topic};
+use sins_align_client::services::{control_service, imu_service, Topic};
 use sins_align_client::{
-    monotonic_ns, request_restart, AlignState, AlignStatus, AttitudeSample, AttitudeSubscriber,
-    StatusSubscriber, Subscriber, WaitMode, ATTITUDE_LAYOUT_VERSION, DEFAULT_PREFIX,
-    STATUS_LAYOUT_VERSION,
+    monotonic_ns, parse_prefix, request_restart, AlignState, AlignStatus, AttitudeSample,
+    AttitudeSubscriber, Mismatch, StatusSubscriber, Subscriber, WaitMode, ATTITUDE_LAYOUT_VERSION,
+    DEFAULT_PREFIX, STATUS_LAYOUT_VERSION,
 };
 
 /// Client of the sins-align alignment daemon (alignd) over iceoryx2.
 #[derive(Debug, Parser)]
 #[command(name = "align-client", version)]
 struct Cli {
-    /// Service prefix P: the services are P/imu, P/attitude, P/status and P/control.
-    #[arg(long, global = true, value_name = "P", default_value = DEFAULT_PREFIX)]
+    /// Service prefix P: the services are P/imu, P/attitude, P/status and P/control. Names of
+    /// ASCII letters, digits, '-', '_' and '.', separated by '/', at most 246 bytes.
+    #[arg(long, global = true, value_name = "P", default_value = DEFAULT_PREFIX,
+          value_parser = parse_prefix)]
     service_prefix: String,
 
     #[command(subcommand)]
@@ -28,7 +30,7 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Print every attitude sample as it arrives, one line each. Exits 0 after --count samples
-    /// or on SIGINT/SIGTERM.
+    /// or on SIGINT/SIGTERM, 1 after --timeout-s without a sample.
     Watch {
         /// Exit after N samples.
         #[arg(long, value_name = "N")]
@@ -45,13 +47,19 @@ enum Command {
         csv: bool,
     },
     /// Print every status (counters and latency percentiles) as it arrives, one line each.
+    /// Exits 0 after --count statuses or on SIGINT/SIGTERM, 1 after --timeout-s without a
+    /// current status (no alignd).
     Status {
         /// Exit after N statuses.
         #[arg(long, value_name = "N")]
         count: Option<u64>,
-        /// Fail (exit 1) when no status arrives for S seconds; default: wait forever.
-        #[arg(long, value_name = "S", value_parser = parse_seconds)]
-        timeout_s: Option<Duration>,
+        /// Fail (exit 1) when no current status arrives for S seconds.
+        #[arg(long, value_name = "S", value_parser = parse_seconds, default_value = "5")]
+        timeout_s: Duration,
+        /// Skip a status published more than S seconds ago (3 status intervals at alignd's
+        /// default status.interval_s = 1): it is a previous or hung alignd's last word.
+        #[arg(long, value_name = "S", value_parser = parse_seconds, default_value = "3")]
+        max_age_s: Duration,
     },
     /// Ask alignd to restart the alignment. Fails when no alignd listens on P/control.
     Restart,
@@ -84,6 +92,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 WaitMode::Event
             };
             let mut attitude = AttitudeSubscriber::open(prefix, mode)?;
+            warn_about(attitude.qos_mismatches());
             let mut out = io::stdout().lock();
             if csv {
                 writeln!(
@@ -91,7 +100,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "t,pitch_deg,roll_deg,yaw_deg,heading_deg,qw,qx,qy,qz,status"
                 )?;
             }
-            let result = receive_each(&mut attitude, count, timeout_s, |sample| {
+            let wait = Wait {
+                prefix,
+                count,
+                timeout: timeout_s,
+                silent_publisher: format!(
+                    "alignd answers only IMU samples: is a source publishing on {}?",
+                    imu_service(prefix)
+                ),
+            };
+            let result = receive_each(&mut attitude, &wait, |sample| {
                 let now_ns = monotonic_ns();
                 check_layout("attitude", sample.layout_version, ATTITUDE_LAYOUT_VERSION)?;
                 let line = if csv {
@@ -99,7 +117,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 } else {
                     attitude_line(sample, now_ns)
                 };
-                Ok(writeln!(out, "{line}")?)
+                writeln!(out, "{line}")?;
+                Ok(Handled::Shown)
             });
             if attitude.lost() > 0 {
                 let _ = writeln!(
@@ -111,12 +130,28 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             result
         }
-        Command::Status { count, timeout_s } => {
+        Command::Status {
+            count,
+            timeout_s,
+            max_age_s,
+        } => {
             let mut status = StatusSubscriber::open(prefix, WaitMode::Event)?;
+            warn_about(status.qos_mismatches());
             let mut out = io::stdout().lock();
-            receive_each(&mut status, count, timeout_s, |status| {
+            let wait = Wait {
+                prefix,
+                count,
+                timeout: Some(timeout_s),
+                silent_publisher: "it may hang, or it was killed and not yet cleaned up".to_owned(),
+            };
+            receive_each(&mut status, &wait, |status| {
                 check_layout("status", status.layout_version, STATUS_LAYOUT_VERSION)?;
-                Ok(writeln!(out, "{}", status_line(status))?)
+                let age_ns = status.age_ns(monotonic_ns());
+                if let Some(age_ns) = age_ns.filter(|&ns| Duration::from_nanos(ns) > max_age_s) {
+                    return Ok(Handled::Stale { age_ns });
+                }
+                writeln!(out, "{}", status_line(status, age_ns))?;
+                Ok(Handled::Shown)
             })
         }
         Command::Restart => {
@@ -134,30 +169,99 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-/// Calls `each` for every sample until `count` samples were handled or a signal arrives.
+/// One warning line per setting of a service created by another process that gives less.
+fn warn_about(mismatches: &[Mismatch]) {
+    for m in mismatches {
+        let _ = writeln!(
+            io::stderr(),
+            "align-client: warning: {m}; opened it as it is"
+        );
+    }
+}
+
+/// How [`receive_each`] waits.
+struct Wait<'a> {
+    /// The service prefix, for the messages.
+    prefix: &'a str,
+    /// Stop after this many shown samples.
+    count: Option<u64>,
+    /// Fail when no sample is shown for this long; `None` waits forever.
+    timeout: Option<Duration>,
+    /// What to tell the user when the service has a publisher that sent nothing in time.
+    silent_publisher: String,
+}
+
+/// What the callback of [`receive_each`] did with a sample.
+enum Handled {
+    /// Printed: counts towards `--count` and restarts the timeout.
+    Shown,
+    /// Skipped, published this long ago.
+    Stale {
+        /// Age of the sample, ns.
+        age_ns: u64,
+    },
+}
+
+/// Calls `each` for every sample until `count` samples were shown or a signal arrives; fails
+/// when none is shown within the timeout, saying whether an alignd serves the prefix at all.
 fn receive_each<T: Topic>(
     subscriber: &mut Subscriber<T>,
-    count: Option<u64>,
-    timeout: Option<Duration>,
-    mut each: impl FnMut(&T) -> anyhow::Result<()>,
+    wait: &Wait,
+    mut each: impl FnMut(&T) -> anyhow::Result<Handled>,
 ) -> anyhow::Result<()> {
-    let mut received = 0;
-    while count.is_none_or(|count| received < count) {
-        match subscriber.recv_timeout(timeout.unwrap_or(Duration::MAX)) {
-            Ok(Some(sample)) => {
-                each(&sample)?;
-                received += 1;
-            }
-            Ok(None) => bail!(
-                "no sample on {} for {:?} (after {received} samples)",
-                subscriber.service_name(),
-                timeout.unwrap_or(Duration::MAX)
-            ),
+    let mut shown = 0;
+    let mut youngest_stale_ns: Option<u64> = None;
+    let mut deadline = wait.timeout.and_then(|t| Instant::now().checked_add(t));
+    while wait.count.is_none_or(|count| shown < count) {
+        let remaining = deadline.map_or(Duration::MAX, |d| {
+            d.saturating_duration_since(Instant::now())
+        });
+        match subscriber.recv_timeout(remaining) {
+            Ok(Some(sample)) => match each(&sample)? {
+                Handled::Shown => {
+                    shown += 1;
+                    deadline = wait.timeout.and_then(|t| Instant::now().checked_add(t));
+                }
+                Handled::Stale { age_ns } => {
+                    youngest_stale_ns = Some(youngest_stale_ns.map_or(age_ns, |y| y.min(age_ns)));
+                }
+            },
+            Ok(None) => return Err(silence(subscriber, wait, shown, youngest_stale_ns)),
             Err(e) if e.is_interrupted() => break,
             Err(e) => return Err(e.into()),
         }
     }
     Ok(())
+}
+
+/// The error for a wait that timed out.
+fn silence<T: Topic>(
+    subscriber: &Subscriber<T>,
+    wait: &Wait,
+    shown: u64,
+    youngest_stale_ns: Option<u64>,
+) -> anyhow::Error {
+    let seconds = wait.timeout.unwrap_or(Duration::MAX).as_secs_f64();
+    let service = subscriber.service_name();
+    let stale = youngest_stale_ns.map_or(String::new(), |ns| {
+        format!(
+            "; skipped a stale sample published {:.1} s ago",
+            ns as f64 / 1e9
+        )
+    });
+    if subscriber.publishers() == 0 {
+        anyhow!(
+            "no alignd on prefix {:?} (nothing received on {service} in {seconds} s{stale})",
+            wait.prefix
+        )
+    } else {
+        anyhow!(
+            "the alignd on prefix {:?} sent nothing on {service} for {seconds} s (after \
+             {shown} samples{stale}): {}",
+            wait.prefix,
+            wait.silent_publisher
+        )
+    }
 }
 
 fn check_layout(what: &str, found: u32, expected: u32) -> anyhow::Result<()> {
@@ -219,14 +323,17 @@ fn attitude_csv_row(sample: &AttitudeSample) -> String {
     )
 }
 
-fn status_line(status: &AlignStatus) -> String {
+/// The status as one line; `age_ns` is how long ago the daemon published it, if known.
+fn status_line(status: &AlignStatus, age_ns: Option<u64>) -> String {
     let us = |ns: u64| ns as f64 / 1e3;
+    let age_s = age_ns.map_or("n/a".to_owned(), |ns| format!("{:.3}", ns as f64 / 1e9));
     format!(
         "state={} elapsed_s={:.3} received={} accepted={} rejected_total={} \
          rejected_non_finite={} rejected_out_of_range={} rejected_time_backwards={} \
          rejected_bad_interval={} rejected_bad_layout={} gaps={} missing_samples={} \
          published={} dropped={} restarts={} latency_p50_us={:.1} latency_p90_us={:.1} \
-         latency_p99_us={:.1} latency_max_us={:.1} latency_count={}",
+         latency_p99_us={:.1} latency_max_us={:.1} latency_count={} age_s={age_s} \
+         uptime_s={:.3}",
         state_name(status.state()),
         status.elapsed_s,
         status.received,
@@ -247,6 +354,7 @@ fn status_line(status: &AlignStatus) -> String {
         us(status.latency_p99_ns),
         us(status.latency_max_ns),
         status.latency_count,
+        status.uptime_ns() as f64 / 1e9,
     )
 }
 
