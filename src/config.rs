@@ -45,7 +45,7 @@ pub enum ConfigError {
         source: toml::de::Error,
     },
     /// A value is out of its range.
-    #[error("config key {key}: {source}")]
+    #[error("config key {key}")]
     Range {
         /// Dotted key, e.g. `site.latitude_deg`.
         key: String,

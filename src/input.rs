@@ -200,6 +200,8 @@ pub enum Notice {
         seq: u64,
         /// Why.
         cause: RestartCause,
+        /// Why, in words.
+        detail: String,
     },
     /// The expected interval was learned from the stream.
     IntervalLearned {
@@ -400,9 +402,9 @@ impl InputPolicy {
                 self.reject(r.seq, reason, detail);
                 Verdict::Reject(reason)
             }
-            Ok((sample, restart)) => {
+            Ok((mut sample, restart)) => {
                 self.run = None;
-                let restart = self.accept(r, sample.t, restart);
+                let restart = self.accept(r, &mut sample, restart);
                 Verdict::Accept { sample, restart }
             }
         }
@@ -619,13 +621,17 @@ impl InputPolicy {
         }
     }
 
-    /// Counts gaps and decides on a restart for an accepted record.
+    /// Counts gaps and decides on a restart for an accepted record. A bridged gap (missing or
+    /// rejected records before this one) is integrated, not lost: the record's rate is held over
+    /// the whole span since the previous accepted record (its `dt` becomes that span, and
+    /// increments are scaled to it), so the gravity the gap carried still reaches V^{b0}.
     fn accept(
         &mut self,
         r: &ImuRecord,
-        t: f64,
+        sample: &mut ImuSample,
         restart: Option<RestartCause>,
     ) -> Option<RestartCause> {
+        let t = sample.t;
         self.end_bursts();
         let mut restart = restart;
         if restart.is_none() {
@@ -643,18 +649,34 @@ impl InputPolicy {
                 }
                 if hole > self.max_bridged(interval_ns) && !self.fresh {
                     restart = Some(RestartCause::Gap { missing: hole });
-                } else if missing > 0 {
-                    self.notices.push(Notice::Bridged {
-                        seq: r.seq,
-                        missing,
-                    });
+                } else {
+                    if missing > 0 {
+                        self.notices.push(Notice::Bridged {
+                            seq: r.seq,
+                            missing,
+                        });
+                    }
+                    if hole > 0 && !self.fresh {
+                        let span = (r.t_ns - last_ns) as f64 / 1e9;
+                        if sample.kind == SampleKind::Increment {
+                            let scale = span / sample.dt;
+                            sample.gyro *= scale;
+                            sample.accel *= scale;
+                        }
+                        sample.dt = span;
+                    }
                 }
             }
         }
         if let Some(cause) = restart {
             if !self.fresh {
                 self.counters.restarts += 1;
-                self.notices.push(Notice::Restart { seq: r.seq, cause });
+                let detail = self.explain(cause);
+                self.notices.push(Notice::Restart {
+                    seq: r.seq,
+                    cause,
+                    detail,
+                });
             }
         }
         let restart = restart.filter(|_| !self.fresh);
@@ -664,6 +686,33 @@ impl InputPolicy {
         self.last_accepted = Some((r.t_ns, t));
         self.counters.accepted += 1;
         restart
+    }
+}
+
+impl InputPolicy {
+    /// A restart the policy decided, in words.
+    fn explain(&self, cause: RestartCause) -> String {
+        match cause {
+            RestartCause::Gap { missing } => format!(
+                "{missing} sample intervals without data (bridging limit {} s = {} intervals): \
+                 restarting the alignment",
+                self.config.max_gap_s,
+                self.interval_ns.map_or(0, |i| self.max_bridged(i))
+            ),
+            RestartCause::NewStream => {
+                "the IMU stream started over (seq 0, or a consistent run of \
+                 records before the last accepted time): restarting the alignment"
+                    .into()
+            }
+            RestartCause::RateChanged { interval_ns } => format!(
+                "the IMU stream's interval changed to {interval_ns} ns ({} Hz): restarting the \
+                 alignment at the new rate",
+                1e9 / interval_ns as f64
+            ),
+            RestartCause::Requested | RestartCause::Mechanisation(_) => {
+                format!("{cause:?}: restarting the alignment")
+            }
+        }
     }
 }
 
@@ -728,10 +777,39 @@ mod tests {
         match p.check(r) {
             Verdict::Accept { sample, restart } => {
                 assert_eq!(sample.t, r.t_ns as f64 / 1e9);
-                assert_eq!(sample.dt, r.dt_ns as f64 / 1e9);
+                assert!(sample.dt >= r.dt_ns as f64 / 1e9);
                 restart
             }
             other => panic!("record {r:?} not accepted: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_bridged_gap_is_integrated_with_the_next_rate_held_over_it() {
+        let mut p = policy();
+        accept(&mut p, &record(0, 0));
+        // Records 1 and 2 missing, record 3 rejected: record 4 spans 4 intervals.
+        let mut bad = record(3, 3);
+        bad.gyro[0] = f64::NAN;
+        p.check(&bad);
+        let r = record(4, 4);
+        match p.check(&r) {
+            Verdict::Accept {
+                sample,
+                restart: None,
+            } => {
+                let span = 4.0 * DT as f64 / 1e9;
+                let scale = span / (DT as f64 / 1e9);
+                assert_eq!(sample.dt, span);
+                assert_eq!(sample.accel[2], r.accel[2] * scale);
+                assert_eq!(sample.gyro[1], r.gyro[1] * scale);
+            }
+            other => panic!("{other:?}"),
+        }
+        // The next record is a plain one again.
+        match p.check(&record(5, 5)) {
+            Verdict::Accept { sample, .. } => assert_eq!(sample.dt, DT as f64 / 1e9),
+            other => panic!("{other:?}"),
         }
     }
 

@@ -274,6 +274,9 @@ proptest! {
     fn a_bad_imu_field_is_named_by_line_and_column(
         rows in 1usize..20, row in 0usize..20, col in 0usize..7, bad in bad_field(),
     ) {
+        // NaN and infinite gyro and accelerometer cells are numbers: the input policy counts
+        // them (`rejected_non_finite`); only the time must be a finite number to the reader.
+        prop_assume!(col == 0 || bad.trim().parse::<f64>().is_err());
         let row = row % rows;
         let mut table = imu_csv(rows);
         table[row][col] = bad.clone();

@@ -230,7 +230,7 @@ fn injected_bad_samples_are_counted_by_reason_and_gaps_follow_the_policy() {
     );
     assert!(
         log.contains(
-            "50 sample intervals without data (bridging limit 20): restarting the alignment"
+            "50 sample intervals without data (bridging limit 0.1 s = 20 intervals): restarting the alignment"
         ),
         "{log}"
     );

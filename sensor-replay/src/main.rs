@@ -30,8 +30,7 @@ use crate::play::Speed;
 #[command(name = "sensor-replay", version)]
 struct Cli {
     /// Service prefix P: samples go to (or come from) P/imu.
-    #[arg(long, global = true, value_name = "P", default_value = DEFAULT_PREFIX)]
-    // PREFIX-CHECK
+    #[arg(long, global = true, value_name = "P", default_value = DEFAULT_PREFIX, value_parser = sins_align_client::parse_prefix)]
     service_prefix: String,
 
     #[command(subcommand)]

@@ -179,7 +179,7 @@ impl Config {
             &QUEUE_CAPACITY,
             self.daemon.pipeline.queue_capacity as f64,
         )?;
-        validate_prefix_pending(&self.daemon.service.prefix).map_err(|e: String| {
+        sins_align_client::validate_prefix(&self.daemon.service.prefix).map_err(|e| {
             ConfigError::Range {
                 key: "service.prefix".into(),
                 source: sins_align::ranges::RangeError {
@@ -253,13 +253,14 @@ mod tests {
         let text = Config::default().to_commented_toml().unwrap();
         let back: Config = toml::from_str(&text).unwrap();
         assert_eq!(back, Config::default());
-        for line in text.lines() {
+        let lines: Vec<&str> = text.lines().collect();
+        for (k, line) in lines.iter().enumerate().skip(1) {
             if line.starts_with('#') || line.is_empty() {
                 continue;
             }
             assert!(
-                line.starts_with('[') || line.contains("  # "),
-                "undocumented key: {line}\n{text}"
+                lines[k - 1].starts_with('#'),
+                "undocumented: {line}\n{text}"
             );
         }
         for key in [
@@ -318,9 +319,4 @@ mod tests {
             "{err}"
         );
     }
-}
-
-// PREFIX-CHECK: replaced by sins_align_client::validate_prefix at the merge.
-fn validate_prefix_pending(p: &str) -> Result<&str, String> {
-    Ok(p)
 }

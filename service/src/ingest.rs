@@ -59,9 +59,7 @@ pub fn log_notices(policy: &mut InputPolicy) {
             Notice::Bridged { seq, missing } => {
                 info!(seq, missing, "bridged a gap in the IMU stream")
             }
-            Notice::Restart { seq, cause } => {
-                warn!(seq, ?cause, "restarting the alignment")
-            }
+            Notice::Restart { seq, cause, detail } => warn!(seq, ?cause, "{detail}"),
             Notice::IntervalLearned { interval_ns } => info!(
                 interval_ns,
                 rate_hz = 1e9 / interval_ns as f64,
@@ -97,6 +95,15 @@ pub fn serve(settings: &Settings, mut out: impl Inlet) -> anyhow::Result<()> {
     wait_for_answers(&node, &settings.prefix)?;
     let mut imu = ImuSubscriber::open_with_node(&node, &settings.prefix, settings.wait)?;
     let control = ControlListener::open_with_node(&node, &settings.prefix)?;
+    for m in imu.qos_mismatches().iter().chain(control.qos_mismatches()) {
+        warn!(
+            service = m.service,
+            setting = %m.setting,
+            found = %m.found,
+            wanted = %m.wanted,
+            "{m}; opened it as it is"
+        );
+    }
     info!(
         imu = imu.service_name(),
         control = control.service_name(),

@@ -55,7 +55,7 @@ struct RunArgs {
     #[arg(long, value_name = "M")]
     method: Option<String>,
     /// Service prefix P: P/imu, P/attitude, P/status, P/control.
-    #[arg(long, value_name = "P")] // PREFIX-CHECK
+    #[arg(long, value_name = "P", value_parser = sins_align_client::parse_prefix)]
     service_prefix: Option<String>,
     /// Run the three per-axis identifications on three worker threads.
     #[arg(long)]

@@ -9,8 +9,6 @@
 //! (`sins_align::io::AttitudeWriter`), so streamed and offline rows agree bit for bit on the
 //! same estimate.
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -18,6 +16,7 @@ use hdrhistogram::Histogram;
 use sins_align::io::recording::{
     AttitudeRecord, AttitudeRecordingWriter, RecordingHeader, Site, Stream,
 };
+use sins_align::io::AtomicFile;
 use sins_align::lifecycle::{AlignedPolicy, Lifecycle};
 use sins_align_client::{
     create_node, monotonic_ns, AlignState, AlignStatus, AttitudePublisher, AttitudeSample,
@@ -218,20 +217,21 @@ pub struct Settings {
 /// An open attitude recording.
 struct Recorder {
     path: PathBuf,
-    writer: AttitudeRecordingWriter<BufWriter<File>>,
+    writer: AttitudeRecordingWriter<AtomicFile>,
 }
 
 impl Recorder {
     fn create(path: &Path, settings: &Settings) -> anyhow::Result<Recorder> {
-        let file = File::create(path)
-            .with_context(|| format!("creating attitude recording {}", path.display()))?;
+        // Written beside `path` and renamed when alignd stops cleanly: a recording cut short by
+        // a failure never replaces a complete one.
+        let file = AtomicFile::create(path)?;
         let header = RecordingHeader::new(
             Stream::Attitude,
             settings.rate_hz,
             format!("alignd {} on {}/imu", settings.method, settings.prefix),
             settings.site.clone(),
         );
-        let writer = AttitudeRecordingWriter::new(BufWriter::new(file), &header)
+        let writer = AttitudeRecordingWriter::new(file, &header)
             .with_context(|| format!("writing attitude recording {}", path.display()))?;
         Ok(Recorder {
             path: path.to_owned(),
@@ -337,7 +337,7 @@ impl Publish {
                 .write(&attitude_record(seq, &answer, self.answerer.state()))
             {
                 error!(
-                    "attitude recording {} stopped: {}",
+                    "attitude recording {} stopped: {}; nothing is written at {0}",
                     r.path.display(),
                     with_causes(&e)
                 );
@@ -389,7 +389,8 @@ impl Sink for Publish {
             let records = r.writer.records();
             r.writer
                 .finish()
-                .with_context(|| format!("closing attitude recording {}", r.path.display()))?;
+                .with_context(|| format!("closing attitude recording {}", r.path.display()))?
+                .commit()?;
             info!("wrote {records} attitude records to {}", r.path.display());
         }
         Ok(())

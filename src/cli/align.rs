@@ -21,7 +21,8 @@ pub struct Args {
     #[arg(long)]
     input: PathBuf,
     /// Configuration: the TOML of `alignd run --config` ([site], [sensor], [mechanisation],
-    /// [method], [aligned], [input]; alignd's own sections are skipped). Flags override it.
+    /// [method], [aligned], [input], [plausibility]; alignd's own sections are skipped). Flags
+    /// override it.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     #[arg(long, value_name = "DEG", allow_hyphen_values = true, value_parser = LATITUDE_DEG.parser(),
@@ -99,10 +100,12 @@ fn records(path: &Path) -> anyhow::Result<(Records, FileSite)> {
         let reader = recording::ImuRecordingReader::new(BufReader::new(open()?))
             .with_context(|| format!("reading {name}"))?;
         let h = reader.header();
+        // A recording made without a site (`sensor-replay record` without --latitude) says NaN.
+        let known = |v: f64| v.is_finite().then_some(v);
         let site = FileSite {
-            latitude_deg: Some(h.site.latitude_deg),
-            height_m: Some(h.site.height_m),
-            rate_hz: Some(h.rate_hz),
+            latitude_deg: known(h.site.latitude_deg),
+            height_m: known(h.site.height_m),
+            rate_hz: known(h.rate_hz).filter(|r| *r > 0.0),
         };
         let records = reader.map(move |r| r.with_context(|| format!("reading {name}")));
         Ok((Box::new(records), site))
@@ -235,6 +238,10 @@ impl Rows {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    // The arguments first, before any file is opened.
+    if let Some(name) = &a.method {
+        MethodConfig::by_name(name)?;
+    }
     if let Some(output) = &a.output {
         refuse_same_file(&a.input, output)?;
     }
