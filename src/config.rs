@@ -463,11 +463,22 @@ mod tests {
         assert!(with_latitude().build().is_ok());
     }
 
+    /// The error with its causes, as the tools print it.
+    fn chain(e: ConfigError) -> String {
+        let mut text = e.to_string();
+        let mut source = std::error::Error::source(&e);
+        while let Some(cause) = source {
+            text.push_str(&format!(": {cause}"));
+            source = cause.source();
+        }
+        text
+    }
+
     #[test]
     fn out_of_range_values_name_their_key_and_range() {
         let mut c = with_latitude();
         c.site.latitude_deg = Some(95.0);
-        let e = c.validate().unwrap_err().to_string();
+        let e = chain(c.validate().unwrap_err());
         assert!(
             e.contains("site.latitude_deg") && e.contains("[-89, 89] deg"),
             "{e}"

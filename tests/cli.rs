@@ -208,3 +208,120 @@ fn compare_prints_the_table_and_draws_the_plot() {
     assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `sins-align simulate --scenario sway --duration 30` into `dir`: DIR/imu.csv (its comment
+/// carries the site, 34° and 0 m, and the rate).
+fn simulated(dir: &std::path::Path) -> PathBuf {
+    let st = sins_align()
+        .args([
+            "simulate",
+            "--scenario",
+            "sway",
+            "--duration",
+            "30",
+            "--out",
+        ])
+        .arg(dir)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    dir.join("imu.csv")
+}
+
+fn align(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = sins_align().arg("align").args(args).output().unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_site_comes_from_the_file_and_a_contradicting_latitude_is_refused() {
+    let dir = temp_dir("site");
+    let imu = simulated(&dir);
+    let imu = imu.to_str().unwrap();
+    // No --latitude: the CSV comment's 34° is used.
+    let (code, from_file, err) = align(&["--input", imu]);
+    assert_eq!(code, Some(0), "{err}");
+    let (_, given, _) = align(&["--input", imu, "--latitude", "34"]);
+    assert_eq!(from_file, given);
+    // Another latitude is refused, naming both, unless overridden.
+    let (code, _, err) = align(&["--input", imu, "--latitude", "40"]);
+    assert_eq!(code, Some(1));
+    assert!(
+        err.contains("34 deg") && err.contains("40 deg") && err.contains("--override-site"),
+        "{err}"
+    );
+    let (code, overridden, err) = align(&["--input", imu, "--latitude", "40", "--override-site"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_ne!(overridden, from_file);
+    // A file without a site and no latitude: an error that says where to give it.
+    let text = std::fs::read_to_string(imu).unwrap();
+    let bare: String = text
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let bare_path = dir.join("bare.csv");
+    std::fs::write(&bare_path, bare).unwrap();
+    let (code, _, err) = align(&["--input", bare_path.to_str().unwrap()]);
+    assert_eq!(code, Some(1));
+    assert!(
+        err.contains("no site latitude") && err.contains("--latitude"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn strict_refuses_dirty_input_and_a_daemon_config_is_read_offline() {
+    let dir = temp_dir("strict");
+    let imu = simulated(&dir);
+    let text = std::fs::read_to_string(&imu).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let k = lines.len() - 100;
+    let cells: Vec<&str> = lines[k].split(',').collect();
+    let mut cells: Vec<String> = cells.iter().map(|c| c.to_string()).collect();
+    cells[1] = "nan".into();
+    lines[k] = cells.join(",");
+    let dirty = dir.join("dirty.csv");
+    std::fs::write(&dirty, lines.join("\n") + "\n").unwrap();
+    let out = dir.join("att.csv");
+    let dirty = dirty.to_str().unwrap();
+    let (code, _, err) = align(&["--input", dirty, "--output", out.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("rejected 1 (non_finite 1)"), "{err}");
+    std::fs::remove_file(&out).unwrap();
+    let (code, _, err) = align(&[
+        "--input",
+        dirty,
+        "--output",
+        out.to_str().unwrap(),
+        "--strict",
+    ]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("--strict"), "{err}");
+    assert!(!out.exists(), "a failed run leaves nothing behind");
+
+    // alignd's file, daemon sections included: read offline, and its method applies.
+    let config = dir.join("alignd.toml");
+    std::fs::write(
+        &config,
+        "[service]\nprefix = \"x\"\n[pipeline]\nparallel_axes = true\n[site]\nlatitude_deg = 34.0\n\
+         [method]\nname = \"trad\"\ndomain = \"position\"\n",
+    )
+    .unwrap();
+    let imu = imu.to_str().unwrap();
+    let (code, with_config, err) = align(&["--input", imu, "--config", config.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{err}");
+    let (_, with_flags, _) = align(&["--input", imu, "--method", "trad", "--domain", "position"]);
+    assert_eq!(with_config, with_flags);
+    assert!(with_config.starts_with("method trad"), "{with_config}");
+    // A flag for another method is an error naming it.
+    let (code, _, err) = align(&["--input", imu, "--domain", "position"]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("--domain applies to trad and oba"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
