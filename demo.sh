@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The demo: a simulated swaying ship through the real daemon, as separate processes over iceoryx2 IPC.
 #
-#   sins-align simulate (sway, 600 s, 200 Hz) → sensor-replay play --speed max → alignd → align-client watch
+#   sins-align simulate (sway, 600 s, 200 Hz) → sensor-replay play --speed 100 → alignd → align-client watch
 #
 # then the same file aligned offline, and a table of the final attitude error against the simulated
 # truth per angle for the streamed and the offline attitude. Uses its own service prefix; stops
@@ -47,8 +47,10 @@ for _ in $(seq 1 200); do
     sleep 0.05
 done
 
-echo "== replaying $SAMPLES samples at maximum speed"
-"$BIN/sensor-replay" --service-prefix "$PREFIX" play --input "$WORK/imu.csv" --speed max
+# 100× real time (20 000 samples/s, 6 s): the subscriber writing CSV keeps up even on a busy machine
+# (at --speed max a consumer slower than alignd loses its oldest samples, by design).
+echo "== replaying $SAMPLES samples at 100x real time"
+"$BIN/sensor-replay" --service-prefix "$PREFIX" play --input "$WORK/imu.csv" --speed 100
 wait "$WATCH"
 WATCH=""
 "$BIN/align-client" --service-prefix "$PREFIX" status --count 1 --timeout-s 5 || true
