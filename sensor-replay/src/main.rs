@@ -20,7 +20,16 @@ use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
 use sins_align::io::recording::Site;
+use sins_align::ranges::{Range, DURATION_S, HEIGHT_M, LATITUDE_DEG, TIME_S};
 use sins_align_client::DEFAULT_PREFIX;
+
+/// A wait for another process.
+static WAIT_S: Range = Range {
+    what: "wait",
+    min: 0.001,
+    max: 3600.0,
+    unit: "s",
+};
 use tracing_subscriber::EnvFilter;
 
 use crate::play::Speed;
@@ -61,8 +70,8 @@ struct SourceArgs {
 struct PlayArgs {
     #[command(flatten)]
     source: SourceArgs,
-    /// With --scenario: length of the run, s (default: the scenario's 600 s).
-    #[arg(long, value_name = "S", requires = "scenario")]
+    #[arg(long, value_name = "S", requires = "scenario", value_parser = DURATION_S.parser(),
+          help = DURATION_S.help("With --scenario: length of the run, s (default: the scenario's 600 s)"))]
     duration: Option<f64>,
     /// With --scenario: noise seed.
     #[arg(long, value_name = "N", default_value_t = 1, requires = "scenario")]
@@ -70,8 +79,8 @@ struct PlayArgs {
     /// 1 = real time, N = N times faster, max = as fast as alignd answers.
     #[arg(long, value_name = "1|N|max", default_value = "1")]
     speed: Speed,
-    /// Wait at most this long for subscribers on P/imu before sending, s.
-    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    #[arg(long, value_name = "S", default_value_t = 10.0, value_parser = WAIT_S.parser(),
+          help = WAIT_S.help("Wait at most this long for subscribers on P/imu before sending, s"))]
     wait_subscriber_s: f64,
     /// Subscribers on P/imu to wait for (e.g. 2 for alignd plus a recorder).
     #[arg(long, value_name = "N", default_value_t = 1)]
@@ -80,8 +89,8 @@ struct PlayArgs {
     /// below the P/imu subscriber buffer of 4096).
     #[arg(long, value_name = "N", default_value_t = 2048, value_parser = clap::value_parser!(u64).range(1..))]
     max_in_flight: u64,
-    /// Fail if alignd answers nothing for this long while the window is full, s.
-    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    #[arg(long, value_name = "S", default_value_t = 5.0, value_parser = WAIT_S.parser(),
+          help = WAIT_S.help("Fail if alignd answers nothing for this long while the window is full, s"))]
     answer_timeout_s: f64,
     /// Inject faults at source sample index K (comma-separated, repeatable): nan@K, inf@K,
     /// spike@K, backwards@K, repeat@K, future@K, interval@K, layout@K, gap@K:N (N samples not sent),
@@ -102,15 +111,14 @@ struct RecordArgs {
     /// Stop after N samples.
     #[arg(long, value_name = "N")]
     count: Option<u64>,
-    /// Stop after S seconds.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = TIME_S.parser(), help = TIME_S.help("Stop after S seconds"))]
     duration_s: Option<f64>,
-    /// Site latitude for the header, deg (default: unknown, NaN).
-    #[arg(long, value_name = "DEG", allow_hyphen_values = true, default_value_t = f64::NAN)]
-    latitude: f64,
-    /// Site height for the header, m (default: unknown, NaN).
-    #[arg(long, value_name = "M", allow_hyphen_values = true, default_value_t = f64::NAN)]
-    height: f64,
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true, value_parser = LATITUDE_DEG.parser(),
+          help = LATITUDE_DEG.help("Site latitude for the header, deg (default: unknown, written as NaN)"))]
+    latitude: Option<f64>,
+    #[arg(long, value_name = "M", allow_hyphen_values = true, value_parser = HEIGHT_M.parser(),
+          help = HEIGHT_M.help("Site height for the header, m (default: unknown, written as NaN)"))]
+    height: Option<f64>,
     /// Site description for the header.
     #[arg(long, value_name = "TEXT", default_value = "")]
     site: String,
@@ -185,8 +193,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     .map(|s| seconds("--duration-s", s))
                     .transpose()?,
                 site: Site {
-                    latitude_deg: args.latitude,
-                    height_m: args.height,
+                    latitude_deg: args.latitude.unwrap_or(f64::NAN),
+                    height_m: args.height.unwrap_or(f64::NAN),
                     text: args.site,
                 },
             };
