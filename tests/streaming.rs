@@ -111,7 +111,10 @@ struct StreamOptions<'a> {
 }
 
 /// alignd + `align-client watch --csv --count N` + `sensor-replay play --input INPUT --speed
-/// max`, then SIGTERM to alignd. Checks everything that must hold for every run.
+/// 40`, then SIGTERM to alignd. Checks everything that must hold for every run. 40× real time
+/// (8 000 samples/s, 3 s) rather than `max`: the watching consumer, which writes and pipes CSV, must
+/// not fall behind its 4 096-sample buffer on a busy 2-core machine (a slower consumer loses its
+/// oldest answers by design; that is tested in tests/reliability.rs, not here).
 fn stream(dir: &TempDir, tag: &str, input: &Path, options: StreamOptions) -> Streamed {
     let prefix = unique_prefix(tag);
     let attitude_bin = dir.path(&format!("{tag}-attitude.bin"));
@@ -179,7 +182,7 @@ fn stream(dir: &TempDir, tag: &str, input: &Path, options: StreamOptions) -> Str
             "--input",
             input.to_str().unwrap(),
             "--speed",
-            "max",
+            "40",
             "--min-subscribers",
             subscribers,
             "--wait-subscriber-s",
