@@ -377,9 +377,17 @@ pub fn commented_toml(
             }
         }
     };
+    let mut flushed = false;
     for line in plain.lines() {
-        if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+        if line.is_empty() && !flushed {
             flush_unset(&mut out, &section);
+            flushed = true;
+        }
+        if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+            if !flushed {
+                flush_unset(&mut out, &section);
+            }
+            flushed = false;
             section = name.to_owned();
             if !out.ends_with("\n\n") {
                 out.push('\n');
@@ -399,7 +407,9 @@ pub fn commented_toml(
         out.push_str(line);
         out.push('\n');
     }
-    flush_unset(&mut out, &section);
+    if !flushed {
+        flush_unset(&mut out, &section);
+    }
     Ok(out)
 }
 
