@@ -347,6 +347,11 @@ pub struct Monitor {
     earth: Earth,
     /// Sway allowance on a window mean, m/s².
     sway_force: f64,
+    /// The attitude excursion allowed within a window, as cos(θ/2): the sway allowance plus the
+    /// Earth's rotation and the gyro bias over a whole window (at most ω·W ≈ 1.5 mrad looser than
+    /// the allowance at the epoch's own elapsed time, against 90° of sway); `None` when the
+    /// allowance reaches π (nothing to check).
+    excursion_cos_half: Option<f64>,
     previous_t: f64,
     previous_v: Vector3<f64>,
     previous_q: UnitQuaternion<f64>,
@@ -364,6 +369,10 @@ impl Monitor {
             config: *config,
             earth: *earth,
             sway_force: sway_force_bound(config.sway_displacement_m, w),
+            excursion_cos_half: {
+                let bound = 6.0 * config.sway_angle_rad + (OMEGA_IE + config.gyro_bias_rad_s) * w;
+                (bound < PI).then(|| (bound / 2.0).cos())
+            },
             previous_t: 0.0,
             previous_v: Vector3::zeros(),
             previous_q: UnitQuaternion::identity(),
@@ -401,6 +410,7 @@ impl Monitor {
     fn update(&mut self, epoch: &Epoch, dt: f64) -> Option<Finding> {
         let w_len = self.config.window_s;
         let dv = epoch.v_b0 - self.previous_v;
+        let dv_norm = dv.norm();
         let t_mid = self.previous_t + dt / 2.0;
         for k in 0..2 {
             while t_mid >= self.windows[k].start + w_len {
@@ -410,18 +420,21 @@ impl Monitor {
                     return Some(finding);
                 }
             }
-            let previous_q = self.previous_q;
+        }
+        // The two windows have the same length and start W/2 apart, so their Hann weights are
+        // 1 − cos φ and 1 + cos φ of one phase: one cosine per epoch.
+        let cos_phase = (TAU * (t_mid - self.windows[0].start) / w_len).cos();
+        let previous_q = self.previous_q;
+        for (k, w) in [(0, 1.0 - cos_phase), (1, 1.0 + cos_phase)] {
             let window = &mut self.windows[k];
             if t_mid < window.start {
                 continue;
             }
             let q_start = *window.q_start.get_or_insert(previous_q);
-            let w = 1.0 - (TAU * (t_mid - window.start) / w_len).cos();
             window.force += dv * w;
-            window.magnitude += dv.norm() * w;
+            window.magnitude += dv_norm * w;
             window.weight += dt * w;
-            let elapsed = epoch.t - window.start;
-            if let Some(finding) = self.excursion(&q_start, elapsed, epoch) {
+            if let Some(finding) = self.excursion(&q_start, epoch) {
                 return Some(finding);
             }
         }
@@ -430,25 +443,16 @@ impl Monitor {
 
     /// The attitude `elapsed` s after a window's start (`q_start`) must stay within the sway and the
     /// Earth's rotation.
-    fn excursion(
-        &self,
-        q_start: &UnitQuaternion<f64>,
-        elapsed: f64,
-        epoch: &Epoch,
-    ) -> Option<Finding> {
-        let bound = 6.0 * self.config.sway_angle_rad
-            + (OMEGA_IE + self.config.gyro_bias_rad_s) * elapsed.max(0.0);
-        if bound >= PI {
-            return None;
-        }
+    fn excursion(&self, q_start: &UnitQuaternion<f64>, epoch: &Epoch) -> Option<Finding> {
+        let allowed = self.excursion_cos_half?;
         // Compared as cos(θ/2) = |⟨q_s, q⟩| of the relative rotation: no quaternion product, no acos.
         let cos_half = q_start.coords.dot(&epoch.q_b_to_b0.coords).abs();
-        if cos_half >= (bound / 2.0).cos() {
+        if cos_half >= allowed {
             return None;
         }
         Some(Finding::GyroInDegPerSecond(GyroEvidence::Swing {
             angle_rad: 2.0 * cos_half.min(1.0).acos(),
-            bound_rad: bound,
+            bound_rad: 2.0 * allowed.acos(),
             t_s: epoch.t,
         }))
     }
