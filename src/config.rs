@@ -72,8 +72,8 @@ pub enum ConfigError {
 pub struct SiteConfig {
     /// deg, north positive, in [-89, 89]; required (flag --latitude, or here): the site is never guessed.
     pub latitude_deg: Option<f64>,
-    /// m above the ellipsoid, in [-1000, 20000].
-    pub height_m: f64,
+    /// m above the ellipsoid, in [-1000, 20000]; unset: the file's (offline), else 0.
+    pub height_m: Option<f64>,
     /// Free text (site name, notes), written into recordings.
     pub name: String,
 }
@@ -222,7 +222,7 @@ impl AlignmentConfig {
     pub fn at(latitude_deg: f64, height_m: f64) -> AlignmentConfig {
         let mut c = AlignmentConfig::default();
         c.site.latitude_deg = Some(latitude_deg);
-        c.site.height_m = height_m;
+        c.site.height_m = Some(height_m);
         c
     }
 
@@ -253,7 +253,11 @@ impl AlignmentConfig {
             &ranges::LATITUDE_DEG,
             self.latitude_deg()?,
         )?;
-        let height = check("site.height_m", &ranges::HEIGHT_M, self.site.height_m)?;
+        let height = check(
+            "site.height_m",
+            &ranges::HEIGHT_M,
+            self.site.height_m.unwrap_or(0.0),
+        )?;
         Ok(Earth::new(latitude.to_radians(), height))
     }
 
@@ -494,7 +498,7 @@ mod tests {
             "{e}"
         );
         let mut c = with_latitude();
-        c.site.height_m = f64::NAN;
+        c.site.height_m = Some(f64::NAN);
         assert!(c
             .validate()
             .unwrap_err()

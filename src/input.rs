@@ -73,6 +73,13 @@ pub enum RestartCause {
     /// The source started over: `seq` 0 at an earlier time, or a consistent run of records
     /// behind the last accepted one (that one was a far-future outlier).
     NewStream,
+    /// The timestamps and the records disagree: a time hole that no missing `seq` and no
+    /// rejected record explains, or a record of new data stamped at an earlier time. Either the
+    /// clock stepped or samples vanished unannounced; the integration cannot be trusted across it.
+    ClockFault {
+        /// Sample intervals the time jumped by (0 for a step back).
+        hole: u64,
+    },
     /// The stream's sample interval changed (learned rate only).
     RateChanged {
         /// The new interval, ns.
@@ -88,7 +95,9 @@ impl RestartCause {
     pub fn is_fault(self) -> bool {
         matches!(
             self,
-            RestartCause::Gap { .. } | RestartCause::Mechanisation(_)
+            RestartCause::Gap { .. }
+                | RestartCause::ClockFault { .. }
+                | RestartCause::Mechanisation(_)
         )
     }
 }
@@ -230,9 +239,18 @@ pub struct InputConfig {
     pub rate_hz: Option<f64>,
     /// Accepted deviation of a record's dt from the expected interval, as a fraction of it.
     pub interval_tolerance: f64,
-    /// Gaps of up to this long (s) are bridged and counted; a longer one restarts the alignment
-    /// (one `fault` answer, then a new alignment). 0.1 s is 20 samples at 200 Hz.
+    /// Gaps of up to this long (s) may be bridged and are counted; a longer one restarts the
+    /// alignment (one `fault` answer, then a new alignment). 0.1 s is 20 samples at 200 Hz.
     pub max_gap_s: f64,
+    /// rad: a gap is bridged only if the attitude error it can put into C_b^b0 stays below this
+    /// (bound: half the change of the gyro rate across the gap times its length). Any such error
+    /// reaches the heading as about δθ/(ω_ie cos L t): 1e-6 rad is 11" at 300 s and 34°, below
+    /// the noise floor; a swaying base exceeds it within a few samples, a still one does not.
+    pub max_gap_rotation_rad: f64,
+    /// m/s: likewise for the velocity error in V^b0 (half the change of the specific force
+    /// times the gap); it reaches the heading as about δv/(g cos L ω_ie t²/2): 3e-4 m/s is 13" at
+    /// 120 s.
+    pub max_gap_velocity_mps: f64,
 }
 
 impl Default for InputConfig {
@@ -243,6 +261,8 @@ impl Default for InputConfig {
             rate_hz: None,
             interval_tolerance: 0.1,
             max_gap_s: 0.1,
+            max_gap_rotation_rad: 1e-6,
+            max_gap_velocity_mps: 3e-4,
         }
     }
 }
@@ -271,6 +291,22 @@ pub static INTERVAL_TOLERANCE: Range = Range {
     unit: "(fraction of the interval)",
 };
 
+/// Largest attitude error a bridged gap may introduce.
+pub static MAX_GAP_ROTATION_RAD: Range = Range {
+    what: "largest bridged rotation error",
+    min: 0.0,
+    max: 0.1,
+    unit: "rad",
+};
+
+/// Largest velocity error a bridged gap may introduce.
+pub static MAX_GAP_VELOCITY_MPS: Range = Range {
+    what: "largest bridged velocity error",
+    min: 0.0,
+    max: 10.0,
+    unit: "m/s",
+};
+
 /// Longest bridged gap.
 pub static MAX_GAP_S: Range = Range {
     what: "longest bridged gap",
@@ -296,6 +332,12 @@ impl InputConfig {
             .check(self.interval_tolerance)
             .map_err(key("interval_tolerance"))?;
         MAX_GAP_S.check(self.max_gap_s).map_err(key("max_gap_s"))?;
+        MAX_GAP_ROTATION_RAD
+            .check(self.max_gap_rotation_rad)
+            .map_err(key("max_gap_rotation_rad"))?;
+        MAX_GAP_VELOCITY_MPS
+            .check(self.max_gap_velocity_mps)
+            .map_err(key("max_gap_velocity_mps"))?;
         Ok(())
     }
 }
@@ -331,6 +373,12 @@ pub struct InputPolicy {
     last_seq: Option<u64>,
     /// `t_ns` and `t` (s) of the previous accepted record.
     last_accepted: Option<(u64, f64)>,
+    /// The previous accepted record's values as rates (rad/s, m/s²), body frame, and the record
+    /// itself (to tell a repeated record from new data at a wrong time).
+    last_values: Option<([f64; 3], [f64; 3], ImuRecord)>,
+    /// Records of new data rejected for their time since the previous accepted record: their
+    /// data are lost although the time line shows no hole for them.
+    misplaced_since: u64,
     /// Samples missing by `seq` since the previous accepted record.
     seq_missing: u64,
     /// Records rejected since the previous accepted record.
@@ -353,6 +401,8 @@ impl InputPolicy {
             counters: Counters::default(),
             last_seq: None,
             last_accepted: None,
+            last_values: None,
+            misplaced_since: 0,
             seq_missing: 0,
             rejected_since: 0,
             fresh: true,
@@ -399,6 +449,9 @@ impl InputPolicy {
         match self.classify(r) {
             Err((reason, detail)) => {
                 self.run = self.extend_run(r, reason);
+                if reason == Reject::TimeBackwards && !self.repeats_last(r) {
+                    self.misplaced_since += 1;
+                }
                 self.reject(r.seq, reason, detail);
                 Verdict::Reject(reason)
             }
@@ -621,10 +674,25 @@ impl InputPolicy {
         }
     }
 
-    /// Counts gaps and decides on a restart for an accepted record. A bridged gap (missing or
-    /// rejected records before this one) is integrated, not lost: the record's rate is held over
-    /// the whole span since the previous accepted record (its `dt` becomes that span, and
-    /// increments are scaled to it), so the gravity the gap carried still reaches V^{b0}.
+    /// Whether `r` repeats the previous accepted record (the same values: a duplicate, which
+    /// loses nothing), rather than carrying new data at a wrong time.
+    fn repeats_last(&self, r: &ImuRecord) -> bool {
+        self.last_values
+            .as_ref()
+            .is_some_and(|(_, _, last)| last.gyro == r.gyro && last.accel == r.accel)
+    }
+
+    /// Counts gaps and decides on a restart for an accepted record.
+    ///
+    /// A hole in the time line is bridged only when it is explained (missing `seq` numbers or
+    /// rejected records account for it), short (`max_gap_s`) and quiet: the attitude and
+    /// velocity errors that filling it can leave (half the change of the gyro rate and of the
+    /// specific force across it, times its length) stay below `max_gap_rotation_rad` and
+    /// `max_gap_velocity_mps`. It is then integrated, not lost: the mean of the rates before and
+    /// after is held over the missing span and the record's own rate over its own interval (its
+    /// `dt` becomes the whole span, its increments are scaled to it). A hole nothing explains, or
+    /// data rejected for their time while the time line shows no hole, is a clock fault; a hole
+    /// too long or too lively to fill is a gap: both restart the alignment with a `fault`.
     fn accept(
         &mut self,
         r: &ImuRecord,
@@ -633,36 +701,62 @@ impl InputPolicy {
     ) -> Option<RestartCause> {
         let t = sample.t;
         self.end_bursts();
+        let (gyro_rate, accel_rate) = match sample.kind {
+            SampleKind::Rate => (sample.gyro, sample.accel),
+            SampleKind::Increment => (sample.gyro / sample.dt, sample.accel / sample.dt),
+        };
         let mut restart = restart;
-        if restart.is_none() {
-            if let (Some((last_ns, _)), Some(interval_ns)) = (self.last_accepted, self.interval_ns)
-            {
-                let steps = ((r.t_ns - last_ns) as f64 / interval_ns as f64).round();
-                let hole = (steps as u64).saturating_sub(1);
-                let missing = self
-                    .seq_missing
-                    .max(hole.saturating_sub(self.rejected_since));
-                if missing > 0 {
-                    self.counters.gaps += 1;
-                    self.counters.missing_samples =
-                        self.counters.missing_samples.saturating_add(missing);
-                }
-                if hole > self.max_bridged(interval_ns) && !self.fresh {
-                    restart = Some(RestartCause::Gap { missing: hole });
-                } else {
-                    if missing > 0 {
-                        self.notices.push(Notice::Bridged {
-                            seq: r.seq,
-                            missing,
-                        });
-                    }
-                    if hole > 0 && !self.fresh {
-                        let span = (r.t_ns - last_ns) as f64 / 1e9;
-                        if sample.kind == SampleKind::Increment {
-                            let scale = span / sample.dt;
-                            sample.gyro *= scale;
-                            sample.accel *= scale;
+        if let (None, Some((last_ns, _)), Some(interval_ns)) =
+            (restart, self.last_accepted, self.interval_ns)
+        {
+            let steps = ((r.t_ns - last_ns) as f64 / interval_ns as f64).round();
+            let hole = (steps as u64).saturating_sub(1);
+            let explained = self.seq_missing.saturating_add(self.rejected_since);
+            let missing = self
+                .seq_missing
+                .max(hole.saturating_sub(self.rejected_since));
+            if missing > 0 {
+                self.counters.gaps += 1;
+                self.counters.missing_samples =
+                    self.counters.missing_samples.saturating_add(missing);
+            }
+            if !self.fresh {
+                let misplaced = self.misplaced_since > hole;
+                if hole > explained || misplaced {
+                    restart = Some(RestartCause::ClockFault { hole });
+                } else if hole > 0 {
+                    let missing_s = (r.t_ns - last_ns) as f64 / 1e9 - sample.dt;
+                    let (last_gyro, last_accel, _) =
+                        self.last_values.expect("set with last_accepted");
+                    let change = |a: &[f64; 3], b: &nalgebra::Vector3<f64>| {
+                        (nalgebra::Vector3::from(*a) - b).norm()
+                    };
+                    let rotation = 0.5 * change(&last_gyro, &gyro_rate) * missing_s;
+                    let velocity = 0.5 * change(&last_accel, &accel_rate) * missing_s;
+                    if hole > self.max_bridged(interval_ns)
+                        || rotation > self.config.max_gap_rotation_rad
+                        || velocity > self.config.max_gap_velocity_mps
+                    {
+                        restart = Some(RestartCause::Gap { missing: hole });
+                    } else {
+                        if missing > 0 {
+                            self.notices.push(Notice::Bridged {
+                                seq: r.seq,
+                                missing,
+                            });
                         }
+                        let span = missing_s + sample.dt;
+                        let fill = |last: &[f64; 3], now: &nalgebra::Vector3<f64>| {
+                            ((nalgebra::Vector3::from(*last) + now) * 0.5 * missing_s
+                                + now * sample.dt)
+                                / span
+                        };
+                        let (gyro, accel) =
+                            (fill(&last_gyro, &gyro_rate), fill(&last_accel, &accel_rate));
+                        (sample.gyro, sample.accel) = match sample.kind {
+                            SampleKind::Rate => (gyro, accel),
+                            SampleKind::Increment => (gyro * span, accel * span),
+                        };
                         sample.dt = span;
                     }
                 }
@@ -683,7 +777,9 @@ impl InputPolicy {
         self.fresh = false;
         self.seq_missing = 0;
         self.rejected_since = 0;
+        self.misplaced_since = 0;
         self.last_accepted = Some((r.t_ns, t));
+        self.last_values = Some((gyro_rate.into(), accel_rate.into(), *r));
         self.counters.accepted += 1;
         restart
     }
@@ -694,10 +790,20 @@ impl InputPolicy {
     fn explain(&self, cause: RestartCause) -> String {
         match cause {
             RestartCause::Gap { missing } => format!(
-                "{missing} sample intervals without data (bridging limit {} s = {} intervals): \
-                 restarting the alignment",
+                "{missing} sample intervals without data (bridged only up to {} s = {} intervals, \
+                 and only while the motion across them is quiet enough to fill): restarting the \
+                 alignment",
                 self.config.max_gap_s,
                 self.interval_ns.map_or(0, |i| self.max_bridged(i))
+            ),
+            RestartCause::ClockFault { hole: 0 } => "a record of new data was stamped before the \
+                 previous one and the time line shows no hole for it: the clock stepped back; \
+                 restarting the alignment"
+                .into(),
+            RestartCause::ClockFault { hole } => format!(
+                "the time jumped by {hole} sample intervals that no missing seq and no rejected \
+                 record explain (a clock step, or samples lost unannounced): restarting the \
+                 alignment"
             ),
             RestartCause::NewStream => {
                 "the IMU stream started over (seq 0, or a consistent run of \
@@ -709,8 +815,9 @@ impl InputPolicy {
                  alignment at the new rate",
                 1e9 / interval_ns as f64
             ),
-            RestartCause::Requested | RestartCause::Mechanisation(_) => {
-                format!("{cause:?}: restarting the alignment")
+            RestartCause::Requested => "restart requested: restarting the alignment".into(),
+            RestartCause::Mechanisation(e) => {
+                format!("the mechanisation refused a sample ({e}): restarting the alignment")
             }
         }
     }
@@ -785,30 +892,39 @@ mod tests {
     }
 
     #[test]
-    fn a_bridged_gap_is_integrated_with_the_next_rate_held_over_it() {
+    fn a_bridged_gap_is_integrated_with_the_mean_rate_over_it() {
         let mut p = policy();
         accept(&mut p, &record(0, 0));
-        // Records 1 and 2 missing, record 3 rejected: record 4 spans 4 intervals.
+        // Records 1 and 2 missing, record 3 rejected: record 4 spans 4 intervals, the missing
+        // 3 at the mean of the rates before and after, its own at its own rate.
         let mut bad = record(3, 3);
         bad.gyro[0] = f64::NAN;
         p.check(&bad);
-        let r = record(4, 4);
+        let mut r = record(4, 4);
+        r.gyro[1] += 2e-9;
+        r.accel[0] += 1e-7;
+        let dt = DT as f64 / 1e9;
+        let expect = |before: f64, after: f64| ((before + after) / 2.0 * 3.0 + after) * dt / dt;
         match p.check(&r) {
             Verdict::Accept {
                 sample,
                 restart: None,
             } => {
-                let span = 4.0 * DT as f64 / 1e9;
-                let scale = span / (DT as f64 / 1e9);
-                assert_eq!(sample.dt, span);
-                assert_eq!(sample.accel[2], r.accel[2] * scale);
-                assert_eq!(sample.gyro[1], r.gyro[1] * scale);
+                assert!((sample.dt - 4.0 * dt).abs() < 1e-15);
+                let b = record(0, 0);
+                for (got, want) in [
+                    (sample.gyro[1], expect(b.gyro[1], r.gyro[1])),
+                    (sample.accel[0], expect(b.accel[0], r.accel[0])),
+                    (sample.accel[2], expect(b.accel[2], r.accel[2])),
+                ] {
+                    assert!((got - want).abs() <= 1e-15 * want.abs(), "{got} vs {want}");
+                }
             }
             other => panic!("{other:?}"),
         }
         // The next record is a plain one again.
         match p.check(&record(5, 5)) {
-            Verdict::Accept { sample, .. } => assert_eq!(sample.dt, DT as f64 / 1e9),
+            Verdict::Accept { sample, .. } => assert_eq!(sample.dt, dt),
             other => panic!("{other:?}"),
         }
     }
@@ -878,16 +994,18 @@ mod tests {
             c.summary()
         );
 
+        // Seq 1 and 2 are missing, the rejected 3..=11 were received: the hole of 11
+        // intervals is explained, within the bridging limit of 20, and the data are still.
+        assert_eq!(accept(&mut p, &record(12, 12)), None);
+        assert_eq!(p.counters().missing_samples, 2);
+        assert_balanced(&p);
+
         // In range: 399 °/s rates, 199 m/s².
-        let mut r = record(12, 12);
+        let mut r = record(0, 0);
         r.kind = SampleKind::Rate;
         r.gyro = [399f64.to_radians(), 0.0, -399f64.to_radians()];
         r.accel = [199.0, -199.0, 9.8];
-        // Seq 1 and 2 are missing, the rejected 3..=11 were received; the hole of 11
-        // intervals is within the bridging limit of 20.
-        assert_eq!(accept(&mut p, &r), None);
-        assert_eq!(p.counters().missing_samples, 2);
-        assert_balanced(&p);
+        assert_eq!(accept(&mut policy(), &r), None);
     }
 
     #[test]
@@ -905,24 +1023,57 @@ mod tests {
     }
 
     #[test]
-    fn sequence_and_time_gaps_are_bridged_up_to_the_limit() {
+    fn explained_quiet_gaps_are_bridged_up_to_the_limit_and_unexplained_ones_are_clock_faults() {
         let mut p = policy();
         accept(&mut p, &record(0, 0));
         // 3 samples lost in transport: seq and time both jump.
         assert_eq!(accept(&mut p, &record(4, 4)), None);
-        // The sensor skipped 2 samples but kept seq contiguous: only time tells.
-        assert_eq!(accept(&mut p, &record(5, 7)), None);
-        let c = p.counters();
-        assert_eq!((c.gaps, c.missing_samples), (2, 5));
         // 20 missing (0.1 s) is still bridged, 21 restarts with a fault.
-        assert_eq!(accept(&mut p, &record(26, 28)), None);
+        assert_eq!(accept(&mut p, &record(25, 25)), None);
         assert_eq!(
-            accept(&mut p, &record(48, 50)),
+            accept(&mut p, &record(47, 47)),
             Some(RestartCause::Gap { missing: 21 })
         );
+        // Time jumps by 2 samples but seq is contiguous: a clock step or samples lost
+        // unannounced; nothing tells which, so the alignment restarts.
+        assert_eq!(
+            accept(&mut p, &record(48, 50)),
+            Some(RestartCause::ClockFault { hole: 2 })
+        );
         let c = p.counters();
-        assert_eq!((c.gaps, c.missing_samples, c.restarts), (4, 46, 1));
+        assert_eq!(
+            (c.gaps, c.missing_samples, c.restarts),
+            (4, 3 + 20 + 21 + 2, 2)
+        );
         assert!(RestartCause::Gap { missing: 21 }.is_fault());
+        assert!(RestartCause::ClockFault { hole: 2 }.is_fault());
+        assert_balanced(&p);
+    }
+
+    #[test]
+    fn a_gap_over_lively_motion_restarts_and_a_clock_step_back_is_a_fault() {
+        let mut p = policy();
+        accept(&mut p, &record(0, 0));
+        // One sample lost while the rate changes by 1 rad/s: filling it could leave
+        // 0.5 · 1 · 0.005 = 2.5 mrad in the attitude, far beyond 1 µrad.
+        let mut r = record(2, 2);
+        r.gyro[0] += 1.0 * 0.005;
+        assert_eq!(accept(&mut p, &r), Some(RestartCause::Gap { missing: 1 }));
+        // New data stamped at the previous time (the clock stepped back by one sample): its
+        // data are lost although the time line has no hole.
+        let mut back = record(3, 2);
+        back.gyro[1] = 1e-5;
+        assert_eq!(p.check(&back), Verdict::Reject(Reject::TimeBackwards));
+        assert_eq!(
+            accept(&mut p, &record(4, 3)),
+            Some(RestartCause::ClockFault { hole: 0 })
+        );
+        // A duplicate of the previous record loses nothing.
+        assert_eq!(
+            p.check(&record(4, 3)),
+            Verdict::Reject(Reject::TimeBackwards)
+        );
+        assert_eq!(accept(&mut p, &record(5, 4)), None);
         assert_balanced(&p);
     }
 
@@ -939,9 +1090,13 @@ mod tests {
             accept(&mut p, &rec(0, 0));
             assert_eq!(p.interval_ns(), Some(dt), "{rate} Hz learned");
             let limit = (0.1 * rate) as u64;
-            assert_eq!(accept(&mut p, &rec(1, 1 + limit)), None, "{rate} Hz");
             assert_eq!(
-                accept(&mut p, &rec(2, 3 + 2 * limit)),
+                accept(&mut p, &rec(1 + limit, 1 + limit)),
+                None,
+                "{rate} Hz"
+            );
+            assert_eq!(
+                accept(&mut p, &rec(3 + 2 * limit, 3 + 2 * limit)),
                 Some(RestartCause::Gap { missing: limit + 1 }),
                 "{rate} Hz"
             );
@@ -1021,11 +1176,11 @@ mod tests {
         for k in 0..10 {
             accept(&mut p, &record(k, k));
         }
-        // One corrupted timestamp an hour ahead: accepted (a long gap, restart) ...
+        // One corrupted timestamp an hour ahead: accepted (a clock fault, restart) ...
         let future = at(record(10, 10), 3_600_000_000_000);
         assert!(matches!(
             accept(&mut p, &future),
-            Some(RestartCause::Gap { .. })
+            Some(RestartCause::ClockFault { .. })
         ));
         // ... then the real stream is behind it: rejected while it could be a burst of
         // repeats, followed once more than 20 consistent records say otherwise.

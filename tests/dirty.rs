@@ -153,17 +153,21 @@ fn dirty_files_give_the_same_answers_streamed_and_offline() {
     let (rows, summary) = offline(&input, &dir.path("att.csv"));
     let (records, status) = streamed(&dir, &input);
 
-    // 12 000 rows less the 10 of the hole; rejected: NaN, 1e30, 1000 m/s², repeated, backward.
+    // 12 000 rows less the 10 of the hole; rejected: NaN, 1e30, 1000 m/s², repeated,
+    // backward, and the first row after the hole and after the jump (their interval is the
+    // hole's). A CSV has no sequence numbers, so neither hole is explained: both restart.
     let received = 12_000 - 10;
+    let rejected = 7;
     for counter in [
         format!("received={received}"),
-        format!("accepted={}", received - 5),
-        "rejected_total=5".into(),
+        format!("accepted={}", received - rejected),
+        format!("rejected_total={rejected}"),
         "rejected_non_finite=1".into(),
         "rejected_out_of_range=2".into(),
         "rejected_time_backwards=2".into(),
+        "rejected_bad_interval=2".into(),
         "gaps=2".into(),
-        "restarts=1".into(),
+        "restarts=2".into(),
     ] {
         assert!(
             status.contains(&format!(" {counter} ")),
@@ -172,14 +176,14 @@ fn dirty_files_give_the_same_answers_streamed_and_offline() {
     }
     assert!(
         summary.contains(&format!(
-            "received {received}, accepted {}, rejected 5",
-            received - 5
-        )) && summary.contains("restarts 1"),
+            "received {received}, accepted {}, rejected {rejected}",
+            received - rejected
+        )) && summary.contains("restarts 2"),
         "{summary}"
     );
     assert_eq!(
         records.len(),
-        received - 5,
+        received - rejected,
         "one answer per accepted record"
     );
 

@@ -101,12 +101,25 @@ fn replay(
     speed: &str,
     extra: &[&str],
 ) -> Proc {
+    replay_scenario(dir, prefix, tag, "sway", duration, speed, extra)
+}
+
+/// `sensor-replay play --scenario NAME` (see [`replay`]).
+fn replay_scenario(
+    dir: &TempDir,
+    prefix: &str,
+    tag: &str,
+    scenario: &str,
+    duration: &str,
+    speed: &str,
+    extra: &[&str],
+) -> Proc {
     let mut args = vec![
         "--service-prefix",
         prefix,
         "play",
         "--scenario",
-        "sway",
+        scenario,
         "--duration",
         duration,
         "--speed",
@@ -195,7 +208,18 @@ fn injected_bad_samples_are_counted_by_reason_and_gaps_follow_the_policy() {
     );
     let inject = "nan@1000,inf@1001,spike@1500,backwards@2000,repeat@2500,interval@3000,\
                   layout@3500,gap@4000:5,timegap@4500:3,gap@5000:50";
-    let mut play = replay(&dir, &prefix, "inject", "30", "max", &["--inject", inject]);
+    // On a still base every short, explained gap can be filled without error; the time gap is
+    // not explained by seq (a clock step or unannounced losses) and restarts, as does the
+    // 50-sample gap.
+    let mut play = replay_scenario(
+        &dir,
+        &prefix,
+        "inject",
+        "static",
+        "30",
+        "max",
+        &["--inject", inject],
+    );
     let summary = replay_ok(&dir, "inject", &mut play);
     // 6000 samples, 58 not sent, 7 rejected.
     assert!(
@@ -216,7 +240,7 @@ fn injected_bad_samples_are_counted_by_reason_and_gaps_follow_the_policy() {
         ("rejected_bad_layout", 1),
         ("gaps", 3),
         ("missing_samples", 5 + 3 + 50),
-        ("restarts", 1),
+        ("restarts", 2),
     ] {
         assert_eq!(counter(&s, name), want, "{name}: {s:?}");
     }
@@ -229,12 +253,14 @@ fn injected_bad_samples_are_counted_by_reason_and_gaps_follow_the_policy() {
         "{log}"
     );
     assert!(
-        log.contains(
-            "50 sample intervals without data (bridging limit 0.1 s = 20 intervals): restarting the alignment"
-        ),
+        log.contains("50 sample intervals without data (bridged only up to 0.1 s = 20 intervals"),
         "{log}"
     );
-    assert_eq!(log.matches("bridged a gap").count(), 2, "{log}");
+    assert!(
+        log.contains("the time jumped by 3 sample intervals that no missing seq and no rejected record explain"),
+        "{log}"
+    );
+    assert_eq!(log.matches("bridged a gap").count(), 1, "{log}");
 
     // Rejected samples are never answered; the sample after the long gap is answered `fault`
     // and starts a new alignment.
@@ -260,10 +286,17 @@ fn injected_bad_samples_are_counted_by_reason_and_gaps_follow_the_policy() {
         "seq renumbered after the timegap"
     );
     assert_eq!(records[at].state, AlignState::Fault, "{:?}", records[at]);
-    assert_eq!(records[at].restarts, 1);
-    assert_eq!(records[at - 1].state, AlignState::Coarse);
+    assert_eq!(records[at].restarts, 2);
     assert_eq!(records[at + 1].state, AlignState::Initialising);
-    assert!(records[..at].iter().all(|r| r.restarts == 0));
+    // The first fault is the answer after the time gap.
+    let first = records
+        .iter()
+        .position(|r| r.state == AlignState::Fault)
+        .unwrap();
+    assert_eq!(records[first].imu_t_ns, t_ns(4503), "{:?}", records[first]);
+    assert_eq!(records[first].restarts, 1);
+    assert_eq!(records[first - 1].state, AlignState::Coarse);
+    assert!(records[..first].iter().all(|r| r.restarts == 0));
 }
 
 /// Item 1: one timestamp an hour ahead (a corrupted clock) is accepted as a long gap (restart),

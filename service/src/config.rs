@@ -215,6 +215,7 @@ impl Config {
             &|s, k| self.key_doc(s, k),
             &[
                 ("site", "latitude_deg", "34.0"),
+                ("site", "height_m", "0.0"),
                 ("input", "rate_hz", "200.0"),
                 ("record", "attitude", "\"attitude.bin\""),
             ],

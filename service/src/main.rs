@@ -107,7 +107,7 @@ fn configure(args: RunArgs) -> anyhow::Result<Config> {
         alignment.site.latitude_deg = Some(latitude);
     }
     if let Some(height) = args.height {
-        alignment.site.height_m = height;
+        alignment.site.height_m = Some(height);
     }
     if let Some(rate) = args.rate {
         alignment.input.rate_hz = Some(rate);
@@ -159,7 +159,7 @@ fn serve(config: Config) -> anyhow::Result<()> {
         record: daemon.record.attitude.clone(),
         site: Site {
             latitude_deg,
-            height_m: alignment.site.height_m,
+            height_m: alignment.site.height_m.unwrap_or(0.0),
             text: alignment.site.name.clone(),
         },
         rate_hz: alignment.input.rate_hz.unwrap_or(0.0),
@@ -168,7 +168,7 @@ fn serve(config: Config) -> anyhow::Result<()> {
         prefix,
         method,
         latitude_deg,
-        height_m = alignment.site.height_m,
+        height_m = alignment.site.height_m.unwrap_or(0.0),
         rate_hz = ?alignment.input.rate_hz,
         parallel_axes = daemon.pipeline.parallel_axes,
         busy_poll = daemon.pipeline.busy_poll,

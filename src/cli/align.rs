@@ -130,7 +130,7 @@ fn configure(a: &Args, file: &FileSite) -> anyhow::Result<AlignmentConfig> {
         None => AlignmentConfig::default(),
     };
     let given_latitude = a.latitude.or(config.site.latitude_deg);
-    let given_height = a.height.or(a.config.as_ref().map(|_| config.site.height_m));
+    let given_height = a.height.or(config.site.height_m);
     if !a.override_site {
         for (what, given, found, unit) in [
             ("latitude", given_latitude, file.latitude_deg, "deg"),
@@ -148,7 +148,7 @@ fn configure(a: &Args, file: &FileSite) -> anyhow::Result<AlignmentConfig> {
         }
     }
     config.site.latitude_deg = given_latitude.or(file.latitude_deg);
-    config.site.height_m = given_height.or(file.height_m).unwrap_or(0.0);
+    config.site.height_m = given_height.or(file.height_m);
     if let Some(rate) = a.rate {
         config.input.rate_hz = Some(rate);
     } else if config.input.rate_hz.is_none() {
@@ -283,6 +283,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 lifecycle.restart(cause);
                 rows.restart();
                 finding = None;
+                last = None;
                 None
             }
             Some(cause) => {
@@ -290,6 +291,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 lifecycle.restart(cause);
                 rows.restart();
                 finding = None;
+                last = None;
                 aligner
                     .push(&sample)
                     .with_context(|| format!("record {} at t = {} s", record.seq, sample.t))?;
@@ -349,9 +351,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let angles = e.angles();
     println!(
-        "method {} samples {} t {:.3} s state {}",
+        "method {} samples {} t {:.3} s (alignment time {:.3} s) state {}",
         aligner.name(),
         counters.accepted,
+        e.sample_t,
         e.t,
         state.as_str()
     );

@@ -75,7 +75,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .collect::<Result<Vec<_>, sins_align::methods::MethodError>>()?;
     let mut config = AlignmentConfig::default();
     config.site.latitude_deg = Some(scenario.latitude_deg);
-    config.site.height_m = scenario.height_m;
+    config.site.height_m = Some(scenario.height_m);
     let ctx = config.context()?;
     let mut times: Vec<f64> = (1..=(scenario.duration_s / PLOT_STEP_S).floor() as u64)
         .map(|k| k as f64 * PLOT_STEP_S)

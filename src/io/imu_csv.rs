@@ -10,9 +10,11 @@
 //! row's index from 0, `t_ns` its time to the nanosecond, `dt_ns` its interval), and judges
 //! nothing but the syntax: non-finite cells, repeated or backward times and holes are passed on
 //! for the input policy (`sins_align::input`) to count, exactly as when the file is streamed. The
-//! interval of a row is its time minus the latest time before it when that step is at most 1.5×
-//! the previous interval (the first row takes the second's); otherwise (a hole, a repeated or a
-//! backward time) the row keeps the previous interval and its time tells the policy what happened.
+//! interval of a row is its time minus the latest time before it (the first row takes the
+//! second's); a repeated or backward time keeps the previous row's interval. So a hole shows as
+//! one row with a long interval (which the policy rejects), a changed rate as a run of rows with
+//! the new one, and a CSV, having no sequence numbers, never explains a hole: the policy treats
+//! one as a clock fault and restarts.
 
 use super::text::TextLines;
 use super::{FormatError, IoError};
@@ -253,12 +255,10 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
                     Err(e) => return Some(Err(e)),
                 },
             };
+            // A row's interval is its step from the latest time before it, as a sensor would
+            // stamp it; a repeated or backward time has none, and keeps the previous one.
             let step = row.1.saturating_sub(latest);
-            let dt_ns = if step > 0 && step as f64 <= 1.5 * interval as f64 {
-                step
-            } else {
-                interval
-            };
+            let dt_ns = if step > 0 { step } else { interval };
             self.latest = Some((latest.max(row.1), dt_ns));
             Some(Ok(self.record(&row, dt_ns)))
         })();
@@ -376,7 +376,7 @@ mod tests {
                 (2, 2 * DT, DT),
                 (3, 1_000_000, DT),
                 (4, 3 * DT, DT),
-                (5, 3_600_015_000_000, DT),
+                (5, 3_600_015_000_000, 3_600_000_000_000),
                 (6, 3_600_020_000_000, DT),
             ]
         );
