@@ -15,7 +15,7 @@ use documented::DocumentedFields;
 use crate::earth::{Earth, DPH, DPSH, UG, UGPSHZ};
 use crate::input::InputConfig;
 use crate::lifecycle::AlignedPolicy;
-use crate::methods::{Context, MethodConfig, MethodError, SensorNoise, Stages};
+use crate::methods::{Context, MethodConfig, MethodError, SensorBiases, SensorNoise, Stages};
 use crate::plausibility::{Monitor, PlausibilityConfig};
 use crate::ranges::{self, Range, RangeError};
 
@@ -270,6 +270,10 @@ impl AlignmentConfig {
         Ok(Context {
             earth: self.earth()?,
             noise: self.sensor.noise(),
+            biases: {
+                let (gyro, accel) = self.sensor.biases();
+                SensorBiases { gyro, accel }
+            },
             subsamples: self.mechanisation.subsamples,
             start_s,
         })

@@ -2,8 +2,11 @@
 //! sampled at given alignment times. Pure: the caller decides how runs are scheduled.
 
 use crate::attitude::{euler_error, euler_to_dcm, Euler};
+use crate::earth::Earth;
+use crate::limit::limit;
 use crate::methods::{Aligner, Context, MethodConfig, MethodError};
 use crate::sim::{Scenario, ScenarioError, Simulator};
+use nalgebra::Vector3;
 
 /// Error building or running an evaluation.
 #[derive(Debug, thiserror::Error)]
@@ -23,6 +26,18 @@ pub enum EvaluationError {
 /// `None` where a method had no estimate yet. Indexed `[method][time]`.
 pub type RunErrors = Vec<Vec<Option<Euler>>>;
 
+/// One method's answer at one time of a run, against the truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Judged {
+    /// Euler errors [pitch, roll, yaw], estimate − truth, rad.
+    pub error: Euler,
+    /// The 1σ the method claimed for them, rad.
+    pub sigma: Vector3<f64>,
+}
+
+/// [`Judged`] answers indexed `[method][time]`; `None` where a method had no estimate yet.
+pub type RunJudged = Vec<Vec<Option<Judged>>>;
+
 /// Runs `scenario` with noise `seed` through every method in `methods`, recording errors at `times`
 /// (seconds since t0, ascending; each is taken at the first sample at or after it).
 pub fn evaluate_run(
@@ -32,6 +47,20 @@ pub fn evaluate_run(
     ctx: &Context,
     times: &[f64],
 ) -> Result<RunErrors, EvaluationError> {
+    Ok(judge_run(scenario, seed, methods, ctx, times)?
+        .into_iter()
+        .map(|m| m.into_iter().map(|j| j.map(|j| j.error)).collect())
+        .collect())
+}
+
+/// As [`evaluate_run`], with each answer's claimed σ beside its error.
+pub fn judge_run(
+    scenario: &Scenario,
+    seed: u64,
+    methods: &[MethodConfig],
+    ctx: &Context,
+    times: &[f64],
+) -> Result<RunJudged, EvaluationError> {
     let mut sim = Simulator::new(scenario, seed)?;
     let mut aligners: Vec<_> = methods
         .iter()
@@ -49,13 +78,37 @@ pub fn evaluate_run(
             for (m, a) in aligners.iter().enumerate() {
                 out[m][next] = a.estimate().map(|e| {
                     let truth = euler_to_dcm(&sim.truth(e.t));
-                    euler_error(&e.c_b_to_n, &truth)
+                    Judged {
+                        error: euler_error(&e.c_b_to_n, &truth),
+                        sigma: e.sigma,
+                    }
                 });
             }
             next += 1;
         }
     }
     Ok(out)
+}
+
+/// The run's own accuracy limit (`limit_rms` of [`limit`], rad, [pitch, roll, yaw]) at each of
+/// `times`: its latitude and height, its sensor errors, the biases projected through its mean attitude.
+pub fn run_limits(scenario: &Scenario, times: &[f64]) -> Vec<Vector3<f64>> {
+    let trajectory = scenario.trajectory();
+    let earth = Earth::new(trajectory.latitude, trajectory.height);
+    let errors = scenario.errors.to_si();
+    times
+        .iter()
+        .map(|&t| {
+            limit(
+                &earth,
+                &errors,
+                &trajectory.att0,
+                &trajectory.attitude(t),
+                t,
+            )
+            .rms
+        })
+        .collect()
 }
 
 /// The fixed alignment times of a report (those of the seed paper's Tab. 4), s.

@@ -54,6 +54,37 @@ pub fn limit(
     }
 }
 
+/// The 1σ of the bias-driven Euler errors [pitch, roll, yaw] (rad) at attitude `c_b_to_n`, for
+/// biases unknown but for their 1σ per axis, the same on every axis (`gyro` rad/s, `accel` m/s²):
+/// random signs make ε^n and ∇^n isotropic whatever the attitude, and eq. 24 (φ_E = −∇_N/g,
+/// φ_N = ∇_E/g, φ_U = −ε_E/(ω_ie cos L) + ∇_E tan L/g) carries their covariance to φ, then the
+/// linearised map from φ to the Euler errors at `c_b_to_n` to the three angles.
+pub fn bias_sigma(earth: &Earth, gyro: f64, accel: f64, c_b_to_n: &Matrix3<f64>) -> Vector3<f64> {
+    let (g, tan_l) = (earth.g, earth.sin_lat() / earth.cos_lat());
+    let (a2, k) = ((accel / g).powi(2), gyro / (OMEGA_IE * earth.cos_lat()));
+    let cov_phi = Matrix3::new(
+        a2,
+        0.0,
+        0.0,
+        0.0,
+        a2,
+        a2 * tan_l,
+        0.0,
+        a2 * tan_l,
+        k * k + a2 * tan_l * tan_l,
+    );
+    // Columns: Euler error per unit φ_E, φ_N, φ_U (central differences of a linear map).
+    const H: f64 = 1e-6;
+    let jacobian = Matrix3::from_fn(|i, j| {
+        let d = Vector3::ith(j, H);
+        let plus = euler_error(&((Matrix3::identity() - skew(&d)) * c_b_to_n), c_b_to_n);
+        let minus = euler_error(&((Matrix3::identity() + skew(&d)) * c_b_to_n), c_b_to_n);
+        (plus[i] - minus[i]) / (2.0 * H)
+    });
+    let cov = jacobian * cov_phi * jacobian.transpose();
+    Vector3::from_fn(|i, _| cov[(i, i)].max(0.0).sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -74,5 +105,42 @@ mod tests {
         assert!((l.floor[2] / ARCSEC - 41.0).abs() < 1.0);
         // Yaw estimate = ψ − φ_U.
         assert!((l.bias[2] / ARCSEC - 52.2).abs() < 0.5);
+    }
+
+    /// The bias σ is the spread of `limit`'s bias over random bias signs, at a tilted attitude.
+    #[test]
+    fn bias_sigma_is_the_spread_of_the_limit_over_random_biases() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let earth = Earth::new(-52.0 * DEG, 0.0);
+        let att = Vector3::new(12.0, -9.0, 200.0) * DEG;
+        let spec = ErrorSpec::default().to_si();
+        let (gyro, accel) = (spec.gyro_bias[0], spec.accel_bias[0]);
+        let want = bias_sigma(&earth, gyro, accel, &euler_to_dcm(&att));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let n = 4000;
+        let mut sum = Vector3::zeros();
+        for _ in 0..n {
+            let mut e = spec;
+            let mut draw = |s: f64| {
+                Vector3::from_fn(|_, _| {
+                    let z: f64 = StandardNormal.sample(&mut rng);
+                    s * z
+                })
+            };
+            e.gyro_bias = draw(gyro);
+            e.accel_bias = draw(accel);
+            let b = limit(&earth, &e, &att, &att, 600.0).bias;
+            sum += b.component_mul(&b);
+        }
+        let got = (sum / n as f64).map(f64::sqrt);
+        for i in 0..3 {
+            assert!(
+                (got[i] / want[i] - 1.0).abs() < 0.05,
+                "angle {i}: spread {} vs σ {}",
+                got[i] / ARCSEC,
+                want[i] / ARCSEC
+            );
+        }
     }
 }

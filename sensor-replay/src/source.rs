@@ -71,7 +71,7 @@ pub fn from_scenario(
     duration_s: Option<f64>,
     seed: u64,
 ) -> anyhow::Result<Vec<WireImu>> {
-    let mut scenario = Scenario::by_name(name)?;
+    let mut scenario = Scenario::for_run(name, seed)?;
     if let Some(duration) = duration_s {
         scenario.duration_s = duration;
     }

@@ -1,12 +1,15 @@
-//! `sins-align compare`: Monte-Carlo table like the seed paper's Tab. 4, beside the theoretical limit.
+//! `sins-align compare`: Monte-Carlo table like the seed paper's Tab. 4, beside the theoretical limit,
+//! with how well each method's 1σ covers its error and when its heading comes within 2× and 1.2× of
+//! the limit. With `--scenario sea` every run is a new sea state (seed, seed + 1, …), so the
+//! statistics are over sea states as well as noise, each run judged against its own limit.
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
+use nalgebra::Vector3;
 use sins_align::earth::ARCSEC;
-use sins_align::evaluation::{evaluate_run, report_times, RunErrors, Stats};
+use sins_align::evaluation::{judge_run, report_times, run_limits, RunJudged, Stats};
 use sins_align::io::AtomicFile;
-use sins_align::limit::limit;
-use sins_align::sim::{Scenario, Simulator};
+use sins_align::sim::{Scenario, SEA};
 use sins_align::{ranges, AlignmentConfig, MethodConfig, METHODS};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -14,10 +17,10 @@ use std::sync::Mutex;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Scenario name.
+    /// Scenario name: static, sway, sway-linear, sway-heavy, or sea (a new sea state per run).
     #[arg(long)]
     scenario: String,
-    /// Number of Monte-Carlo runs (noise seeds seed, seed+1, …) (allowed: [1, 100000]).
+    /// Number of Monte-Carlo runs (seeds seed, seed+1, …, each the noise and, for sea, the sea state) (allowed: [1, 100000]).
     #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=MAX_RUNS))]
     runs: u64,
     #[arg(
@@ -45,14 +48,31 @@ pub struct Args {
 const MAX_RUNS: u64 = 100_000;
 /// Most worker threads.
 const MAX_THREADS: u64 = 1024;
-/// Interval of the plotted curves, s.
+/// Interval of the plotted curves and of the time-to-accuracy search, s.
 const PLOT_STEP_S: f64 = 0.5;
+/// The multiples of the limit whose time to accuracy is reported.
+const ACCURACY_FACTORS: [f64; 2] = [2.0, 1.2];
+/// A method's error is covered when |error| ≤ this many σ.
+const COVERAGE_SIGMAS: f64 = 3.0;
+/// The angles' names, in the order of the error and σ vectors.
+const ANGLES: [&str; 3] = ["pitch", "roll", "yaw"];
+
+/// One run: its answers and its own limit_rms, both at every time of the grid.
+struct Run {
+    judged: RunJudged,
+    limits: Vec<Vector3<f64>>,
+}
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let mut scenario = Scenario::by_name(&a.scenario)?;
-    if let Some(d) = a.duration {
-        scenario.duration_s = d;
-    }
+    let scenario_of = |seed: u64| -> anyhow::Result<Scenario> {
+        let mut s = Scenario::for_run(&a.scenario, seed)?;
+        if let Some(d) = a.duration {
+            s.duration_s = d;
+        }
+        Ok(s)
+    };
+    let first = scenario_of(a.seed)?;
+    let duration_s = first.duration_s;
     let last_seed = a.seed.checked_add(a.runs - 1).with_context(|| {
         format!(
             "--seed {} with --runs {} goes past the largest seed {}",
@@ -71,16 +91,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // The identification methods are normalised to the run's length.
     let methods = names
         .iter()
-        .map(|m| Ok(MethodConfig::by_name(m)?.with_tn(scenario.duration_s.max(1.0))))
+        .map(|m| Ok(MethodConfig::by_name(m)?.with_tn(duration_s.max(1.0))))
         .collect::<Result<Vec<_>, sins_align::methods::MethodError>>()?;
-    let mut config = AlignmentConfig::default();
-    config.site.latitude_deg = Some(scenario.latitude_deg);
-    config.site.height_m = scenario.height_m;
-    let ctx = config.context()?;
-    let mut times: Vec<f64> = (1..=(scenario.duration_s / PLOT_STEP_S).floor() as u64)
+    // Each run's own site; the sensor specification is the default one (the public scenarios' 1σ).
+    let context_of = |s: &Scenario| AlignmentConfig::at(s.latitude_deg, s.height_m).context();
+    let start_s = context_of(&first)?.start_s;
+    let mut times: Vec<f64> = (1..=(duration_s / PLOT_STEP_S).floor() as u64)
         .map(|k| k as f64 * PLOT_STEP_S)
         .collect();
-    let checkpoints = report_times(scenario.duration_s);
+    let checkpoints = report_times(duration_s);
     for &c in &checkpoints {
         if !times.iter().any(|&t| (t - c).abs() < 1e-9) {
             times.push(c);
@@ -92,9 +111,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     bar.set_style(ProgressStyle::with_template(
         "{msg} [{bar:40}] {pos}/{len} runs, eta {eta}",
     )?);
-    bar.set_message(format!("compare {}", scenario.name));
+    bar.set_message(format!("compare {}", a.scenario));
     let next_seed = AtomicU64::new(0);
-    let results: Mutex<Vec<(u64, RunErrors)>> = Mutex::new(Vec::new());
+    let results: Mutex<Vec<(u64, Run)>> = Mutex::new(Vec::new());
     let threads = a
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -107,11 +126,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                         if r >= a.runs {
                             return Ok(());
                         }
-                        let errs = evaluate_run(&scenario, a.seed + r, &methods, &ctx, &times)?;
+                        let seed = a.seed + r;
+                        let scenario = scenario_of(seed)?;
+                        let ctx = context_of(&scenario)?;
+                        let judged = judge_run(&scenario, seed, &methods, &ctx, &times)?;
+                        let limits = run_limits(&scenario, &times);
                         results
                             .lock()
                             .expect("no worker panics while holding the lock")
-                            .push((r, errs));
+                            .push((r, Run { judged, limits }));
                         bar.inc(1);
                     }
                 })
@@ -126,62 +149,132 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     bar.finish_and_clear();
     let mut results = results.into_inner().expect("workers have finished");
     results.sort_by_key(|r| r.0);
-    let runs: Vec<RunErrors> = results.into_iter().map(|r| r.1).collect();
+    let runs: Vec<Run> = results.into_iter().map(|r| r.1).collect();
 
-    let earth = ctx.earth;
-    let errors = scenario.errors.to_si();
-    let sim = Simulator::new(&scenario, a.seed)?;
-    let att0 = sim.truth(0.0);
-    let stats = |m: usize, ti: usize, angle: usize| {
+    let errors = |m: usize, ti: usize, angle: usize| {
         Stats::of(
             runs.iter()
-                .filter_map(|r| r[m][ti].map(|e| e[angle] / ARCSEC)),
+                .filter_map(|r| r.judged[m][ti].map(|j| j.error[angle] / ARCSEC)),
         )
+    };
+    // sqrt(mean((error / own limit_rms)²)) over the runs with an estimate.
+    let ratio = |m: usize, ti: usize, angle: usize| {
+        Stats::of(
+            runs.iter()
+                .filter_map(|r| r.judged[m][ti].map(|j| j.error[angle] / r.limits[ti][angle])),
+        )
+    };
+    let normalised = |m: usize, ti: usize, angle: usize| {
+        Stats::of(
+            runs.iter()
+                .filter_map(|r| r.judged[m][ti].map(|j| j.error[angle] / j.sigma[angle])),
+        )
+    };
+    let covered = |m: usize, ti: usize, angle: usize| {
+        let (n, inside) =
+            runs.iter()
+                .filter_map(|r| r.judged[m][ti])
+                .fold((0usize, 0usize), |(n, k), j| {
+                    let ok = j.error[angle].abs() <= COVERAGE_SIGMAS * j.sigma[angle];
+                    (n + 1, k + usize::from(ok))
+                });
+        100.0 * inside as f64 / n.max(1) as f64
+    };
+    let limit_rms =
+        |ti: usize, angle: usize| Stats::of(runs.iter().map(|r| r.limits[ti][angle] / ARCSEC)).rms;
+    let at = |c: f64| {
+        times
+            .iter()
+            .position(|&t| (t - c).abs() < 1e-9)
+            .context("checkpoint missing")
     };
 
     println!(
         "## compare --scenario {} --runs {} --duration {} (seeds {}..={}), errors in arcsec (estimate - truth)\n",
-        scenario.name,
-        a.runs,
-        scenario.duration_s,
-        a.seed,
-        last_seed
+        a.scenario, a.runs, duration_s, a.seed, last_seed
     );
-    println!("| t (s) | method | pitch mean | pitch std | roll mean | roll std | yaw mean | yaw std | pitch RMS/limit | roll RMS/limit | yaw RMS | yaw limit_rms | yaw ratio |");
-    println!("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
-    for &c in &checkpoints {
-        let ti = times
-            .iter()
-            .position(|&t| (t - c).abs() < 1e-9)
-            .context("checkpoint missing")?;
-        let lim = limit(&earth, &errors, &att0, &sim.truth(c), c);
-        let (lb, lf, lr) = (lim.bias / ARCSEC, lim.floor / ARCSEC, lim.rms / ARCSEC);
+    if a.scenario == SEA {
+        println!("Every run is its own sea state (`sins-align simulate --scenario sea --seed N` writes it to scenario.toml): its own latitude, attitude, sway and sensor biases, judged against its own limit. *ratio* = sqrt(mean over runs of (error / the run's limit_rms)²); the *limit* row gives the RMS over runs of limit_rms.\n");
+    } else {
         println!(
-            "| {c} | *limit* | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | | {:.1} | 1.00 |",
-            lb[0], lf[0], lb[1], lf[1], lb[2], lf[2], lr[0], lr[1], lr[2]
+            "*ratio* = sqrt(mean over runs of (error / limit_rms)²) = RMS error / limit_rms.\n"
+        );
+    }
+    println!("| t (s) | method | pitch mean | pitch std | roll mean | roll std | yaw mean | yaw std | yaw RMS | pitch ratio | roll ratio | yaw ratio |");
+    println!("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for &c in &checkpoints {
+        let ti = at(c)?;
+        println!(
+            "| {c} | *limit* | | {:.1} | | {:.1} | | {:.1} | {:.1} | 1.00 | 1.00 | 1.00 |",
+            limit_rms(ti, 0),
+            limit_rms(ti, 1),
+            limit_rms(ti, 2),
+            limit_rms(ti, 2),
         );
         for (m, name) in names.iter().enumerate() {
-            let s = [stats(m, ti, 0), stats(m, ti, 1), stats(m, ti, 2)];
+            let s = [errors(m, ti, 0), errors(m, ti, 1), errors(m, ti, 2)];
             if s[2].n == 0 {
                 println!("| {c} | {name} | no estimate |");
                 continue;
             }
             println!(
-                "| {c} | {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.1} | {:.1} | {:.2} |",
+                "| {c} | {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} |",
                 s[0].mean,
                 s[0].std,
                 s[1].mean,
                 s[1].std,
                 s[2].mean,
                 s[2].std,
-                s[0].rms / lr[0],
-                s[1].rms / lr[1],
                 s[2].rms,
-                lr[2],
-                s[2].rms / lr[2]
+                ratio(m, ti, 0).rms,
+                ratio(m, ti, 1).rms,
+                ratio(m, ti, 2).rms,
             );
         }
     }
+
+    println!("\n### Claimed 1σ against the actual error\n");
+    println!("Per angle: the share of runs with |error| ≤ {COVERAGE_SIGMAS}σ, and RMS(error/σ) (1 for a σ that tells the truth).\n");
+    println!("| t (s) | method | pitch ≤3σ | roll ≤3σ | yaw ≤3σ | pitch RMS(e/σ) | roll RMS(e/σ) | yaw RMS(e/σ) |");
+    println!("|---:|---|---:|---:|---:|---:|---:|---:|");
+    for &c in &checkpoints {
+        let ti = at(c)?;
+        for (m, name) in names.iter().enumerate() {
+            if normalised(m, ti, 2).n == 0 {
+                println!("| {c} | {name} | no estimate |");
+                continue;
+            }
+            let cov = [0, 1, 2].map(|i| covered(m, ti, i));
+            let rms = [0, 1, 2].map(|i| normalised(m, ti, i).rms);
+            println!(
+                "| {c} | {name} | {:.0} % | {:.0} % | {:.0} % | {:.2} | {:.2} | {:.2} |",
+                cov[0], cov[1], cov[2], rms[0], rms[1], rms[2]
+            );
+        }
+    }
+
+    println!("\n### Time to accuracy\n");
+    println!("The first time after which the {} ratio (as above, on the {PLOT_STEP_S} s grid) stays below each multiple of the limit.\n", ANGLES[2]);
+    println!(
+        "| method | yaw ratio < {}× from (s) | yaw ratio < {}× from (s) |",
+        ACCURACY_FACTORS[0], ACCURACY_FACTORS[1]
+    );
+    println!("|---|---:|---:|");
+    for (m, name) in names.iter().enumerate() {
+        let cells = ACCURACY_FACTORS.map(|f| {
+            // Every run must have an estimate: a time where some have none is not yet accurate.
+            let ok = |ti: usize| {
+                let r = ratio(m, ti, 2);
+                r.n == runs.len() && r.rms < f
+            };
+            match (0..times.len()).rev().take_while(|&ti| ok(ti)).last() {
+                Some(ti) => format!("{}", times[ti]),
+                None => format!("not within {duration_s} s"),
+            }
+        });
+        println!("| {name} | {} | {} |", cells[0], cells[1]);
+    }
+
     if let Some(plot) = plot {
         let curves: Vec<(String, super::plot::Points)> = names
             .iter()
@@ -189,23 +282,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .map(|(m, name)| {
                 let pts = (0..times.len())
                     .filter_map(|ti| {
-                        let s = [stats(m, ti, 0), stats(m, ti, 1), stats(m, ti, 2)];
+                        let s = [errors(m, ti, 0), errors(m, ti, 1), errors(m, ti, 2)];
                         (s[2].n > 0).then(|| (times[ti], [s[0].rms, s[1].rms, s[2].rms]))
                     })
                     .collect();
                 (name.to_string(), pts)
             })
             .collect();
-        let limit_curve: super::plot::Points = times
-            .iter()
-            .filter(|&&t| t >= ctx.start_s)
-            .map(|&t| {
-                let l = limit(&earth, &errors, &att0, &sim.truth(t), t).rms / ARCSEC;
-                (t, [l[0], l[1], l[2]])
-            })
+        let limit_curve: super::plot::Points = (0..times.len())
+            .filter(|&ti| times[ti] >= start_s)
+            .map(|ti| (times[ti], [0, 1, 2].map(|i| limit_rms(ti, i))))
             .collect();
         let path = plot.path().to_owned();
-        super::plot::draw(plot, &scenario.name, &curves, &limit_curve)?;
+        super::plot::draw(plot, &a.scenario, &curves, &limit_curve)?;
         println!("\nplot: {}", path.display());
     }
     Ok(())

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Scenario name: static, sway, sway-linear, sway-heavy.
+    /// Scenario name: static, sway, sway-linear, sway-heavy, or sea (a sea state drawn from --seed, every drawn value written to scenario.toml).
     #[arg(long)]
     scenario: String,
     #[arg(
@@ -26,7 +26,7 @@ pub struct Args {
         help = ranges::RATE_HZ.help("Sample rate, Hz (default 200)")
     )]
     rate: Option<f64>,
-    /// Noise seed.
+    /// Noise seed (for sea also the seed of the sea state).
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Write rates (gx..az) instead of increments (dtx..dvz).
@@ -44,7 +44,7 @@ const TRUTH_INTERVAL_S: f64 = 0.5;
 /// Writes DIR/imu.csv, DIR/truth.csv and DIR/scenario.toml: all three or, on any failure, none
 /// (files already there are left as they were, a directory the run created is removed).
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let mut scenario = Scenario::by_name(&a.scenario)?;
+    let mut scenario = Scenario::for_run(&a.scenario, a.seed)?;
     if let Some(d) = a.duration {
         scenario.duration_s = d;
     }

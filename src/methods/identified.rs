@@ -1,8 +1,12 @@
 //! Identification methods: per-axis parameter filters, then TRIAD on the reconstructed dual vector.
 //! `rls`, `akf` and `pkf` (each in its own file, with its own configuration) are configurations of
 //! this one solver.
+//!
+//! Their 1σ per angle is the root-sum-square of the filters' formal σ ([`reconstruct`]) and of what
+//! the sensor's bias specification puts into any stationary alignment at the site
+//! ([`crate::limit::bias_sigma`], docs/alignment.md eq. 24), so that it covers the actual error.
 
-use super::{estimate_from, Estimate, Solver};
+use super::{estimate_from, Estimate, SensorBiases, Solver};
 use crate::earth::Earth;
 use crate::identification::{
     fuse_axes, reconstruct, AxisSnapshot, Disturbance, FirstVector, Fused, Model, NoiseLaw,
@@ -33,6 +37,7 @@ pub struct IdentificationConfig {
 pub struct Identified {
     config: IdentificationConfig,
     earth: Earth,
+    biases: SensorBiases,
     start_s: f64,
     /// The latest epoch (its C_b^{b0} gives the current attitude).
     epoch: Option<Epoch>,
@@ -43,11 +48,18 @@ pub struct Identified {
 }
 
 impl Identified {
-    /// The solver for `config` at `earth`, producing estimates from `start_s` on.
-    pub fn new(config: IdentificationConfig, earth: Earth, start_s: f64) -> Self {
+    /// The solver for `config` at `earth` with a sensor of bias specification `biases`, producing
+    /// estimates from `start_s` on.
+    pub fn new(
+        config: IdentificationConfig,
+        earth: Earth,
+        biases: SensorBiases,
+        start_s: f64,
+    ) -> Self {
         Identified {
             config,
             earth,
+            biases,
             start_s,
             epoch: None,
             axes: None,
@@ -89,6 +101,10 @@ impl Solver for Identified {
                 None
             },
         )?;
-        Some(estimate_from(&self.earth, epoch, &c, sigma))
+        let mut estimate = estimate_from(&self.earth, epoch, &c, sigma);
+        let b = &self.biases;
+        let bias = crate::limit::bias_sigma(&self.earth, b.gyro, b.accel, &estimate.c_b_to_n);
+        estimate.sigma = estimate.sigma.zip_map(&bias, f64::hypot);
+        Some(estimate)
     }
 }

@@ -188,6 +188,15 @@ pub struct SensorNoise {
     pub vrw: f64,
 }
 
+/// The sensor's bias specification: 1σ per axis, the same on every axis.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct SensorBiases {
+    /// Gyro bias 1σ, rad/s.
+    pub gyro: f64,
+    /// Accelerometer bias 1σ, m/s².
+    pub accel: f64,
+}
+
 /// What every method needs besides its own configuration: the site, the sensor, the mechanisation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Context {
@@ -195,6 +204,9 @@ pub struct Context {
     pub earth: Earth,
     /// Sensor white noise: the σ of `trad` and `oba`, the tilt random-walk model of `pkf`.
     pub noise: SensorNoise,
+    /// Sensor bias specification: its share of the σ of the identification methods (`rls`, `akf`,
+    /// `pkf`), which no stationary alignment can estimate (docs/alignment.md eq. 24).
+    pub biases: SensorBiases,
     /// Sub-samples per mechanisation update (1–5).
     pub subsamples: usize,
     /// No estimate before this time since t0, s (PSINS: 5 s).
@@ -328,7 +340,8 @@ impl MethodConfig {
         let mechanisation = Mechanisation::new(ctx.subsamples)?;
         let identified = |config: IdentificationConfig| {
             let axes = [0, 1, 2].map(|i| AxisStage::new(i, &config, &ctx.earth));
-            let solver: Box<dyn Solver> = Box::new(Identified::new(config, ctx.earth, ctx.start_s));
+            let solver: Box<dyn Solver> =
+                Box::new(Identified::new(config, ctx.earth, ctx.biases, ctx.start_s));
             (Some(axes), solver)
         };
         let (axes, solver) = match self {

@@ -3,14 +3,18 @@
 //! [`Trajectory`] gives the analytic attitude, rates and specific force of a moored ship; [`Simulator`]
 //! integrates them into exact IMU increments per sample (Gauss–Legendre on sub-steps) and adds the
 //! PSINS-style [`SensorErrors`] from a seeded, reproducible noise stream. [`Scenario`] names the four
-//! public cases and serialises every parameter.
+//! public cases, draws random sea states from a seed and serialises every parameter.
 
 mod errors;
 mod scenario;
 mod trajectory;
 
 pub use errors::{ErrorSpec, SensorErrors};
-pub use scenario::{Scenario, ScenarioError, SwayTerm, SCENARIOS};
+pub use scenario::{
+    Scenario, ScenarioError, SwayTerm, Wave, SCENARIOS, SEA, SEA_ANGULAR_PERIOD_S,
+    SEA_LINEAR_PERIOD_S, SEA_MAX_ANGULAR_DEG, SEA_MAX_LATITUDE_DEG, SEA_MAX_LINEAR_M,
+    SEA_MAX_TERMS, SEA_MAX_TILT_DEG,
+};
 pub use trajectory::{Sinusoid, Trajectory};
 
 use crate::attitude::Euler;

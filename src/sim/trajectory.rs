@@ -1,18 +1,21 @@
-//! Analytic moored-ship motion: sinusoidal angular sway about the initial attitude and sinusoidal linear
-//! displacement in ENU about the initial position (docs/alignment.md §10.2, and §12 "Truth generation").
+//! Analytic moored-ship motion: angular sway about the initial attitude and linear displacement in ENU
+//! about the initial position, each axis a sum of sinusoids (docs/alignment.md §10.2, and §12 "Truth
+//! generation").
 
 use crate::attitude::{euler_to_dcm, Euler};
 use crate::earth::{gravity, Earth, OMEGA_IE};
 use nalgebra::Vector3;
 use std::f64::consts::TAU;
 
-/// A·sin(2πt/T); a period of 0 or ∞ means no motion.
+/// A·sin(2πt/T + φ); a period of 0 or ∞ means no motion.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sinusoid {
     /// Amplitude (rad for angles, m for displacements).
     pub amplitude: f64,
     /// Period, s.
     pub period: f64,
+    /// Phase φ at t = 0, rad.
+    pub phase: f64,
 }
 
 impl Sinusoid {
@@ -26,7 +29,7 @@ impl Sinusoid {
             return (0.0, 0.0, 0.0);
         }
         let w = TAU / self.period;
-        let (s, c) = (w * t).sin_cos();
+        let (s, c) = (w * t + self.phase).sin_cos();
         (
             self.amplitude * s,
             self.amplitude * w * c,
@@ -35,8 +38,16 @@ impl Sinusoid {
     }
 }
 
+/// The sum of `terms` and its first two derivatives at t.
+fn sum(terms: &[Sinusoid], t: f64) -> (f64, f64, f64) {
+    terms.iter().fold((0.0, 0.0, 0.0), |(x, v, a), s| {
+        let (dx, dv, da) = s.eval(t);
+        (x + dx, v + dv, a + da)
+    })
+}
+
 /// Motion of the body: attitude att0 + sway, position p0 + displacement.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
     /// Initial latitude, rad.
     pub latitude: f64,
@@ -44,21 +55,21 @@ pub struct Trajectory {
     pub height: f64,
     /// Initial attitude [pitch, roll, yaw], rad.
     pub att0: Euler,
-    /// Angular sway of [pitch, roll, yaw].
-    pub angular: [Sinusoid; 3],
-    /// Linear displacement [east, north, up].
-    pub linear: [Sinusoid; 3],
+    /// Angular sway of [pitch, roll, yaw], each axis the sum of its terms.
+    pub angular: [Vec<Sinusoid>; 3],
+    /// Linear displacement [east, north, up], each axis the sum of its terms.
+    pub linear: [Vec<Sinusoid>; 3],
 }
 
 impl Trajectory {
     /// Attitude [pitch, roll, yaw] at t, rad.
     pub fn attitude(&self, t: f64) -> Euler {
-        self.att0 + Vector3::from_fn(|i, _| self.angular[i].eval(t).0)
+        self.att0 + Vector3::from_fn(|i, _| sum(&self.angular[i], t).0)
     }
 
     /// Displacement (m), velocity (m/s) and acceleration (m/s²) in ENU at t.
     pub fn linear_motion(&self, t: f64) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-        let e = self.linear.map(|s| s.eval(t));
+        let e = self.linear.each_ref().map(|s| sum(s, t));
         (
             Vector3::new(e[0].0, e[1].0, e[2].0),
             Vector3::new(e[0].1, e[1].1, e[2].1),
@@ -70,7 +81,7 @@ impl Trajectory {
     /// ω_ib^b = ω_nb^b + C_n^b(ω_ie^n + ω_en^n), f^b = C_n^b[v̇^n + (2ω_ie^n + ω_en^n)×v^n − g^n].
     pub fn imu(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
         let att = self.attitude(t);
-        let rate = Vector3::from_fn(|i, _| self.angular[i].eval(t).1);
+        let rate = Vector3::from_fn(|i, _| sum(&self.angular[i], t).1);
         let (sp, cp) = att[0].sin_cos();
         let (sr, cr) = att[1].sin_cos();
         // swaysimu: body rate of C_b^n = Rz(ψ) Rx(θ) Ry(γ).

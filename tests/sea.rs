@@ -1,0 +1,128 @@
+//! Random sea states (`--scenario sea`): the public scenarios' samples are unchanged by the
+//! sum-of-sinusoids simulator, a sea state is drawn reproducibly from its seed within the documented
+//! envelope, and over a small Monte-Carlo of sea states the 1σ of `pkf` and `akf` is consistent
+//! with their actual error.
+
+use sins_align::sim::{Scenario, Simulator, SCENARIOS};
+
+/// FNV-1a over the bits of every gyro and accelerometer value of the first 20 s (noise seed 3) and
+/// of the truth every 0.5 s.
+fn fingerprint(name: &str) -> u64 {
+    let mut scenario = Scenario::by_name(name).unwrap();
+    scenario.duration_s = 20.0;
+    let sim = Simulator::new(&scenario, 3).unwrap();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |x: f64| {
+        for b in x.to_bits().to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    for k in 0..=40 {
+        let a = sim.truth(k as f64 * 0.5);
+        (0..3).for_each(|i| eat(a[i]));
+    }
+    for s in Simulator::new(&scenario, 3).unwrap() {
+        eat(s.t);
+        (0..3).for_each(|i| {
+            eat(s.gyro[i]);
+            eat(s.accel[i]);
+        });
+    }
+    h
+}
+
+/// Recorded on the single-sinusoid simulator before sums of sinusoids were added.
+#[test]
+fn public_scenarios_are_bit_identical_to_the_single_sinusoid_simulator() {
+    let want = [
+        ("static", 0x7b16_0fd1_d8f9_888d),
+        ("sway", 0xde58_946e_c7d8_d4e4),
+        ("sway-linear", 0x1914_7087_058c_bfac),
+        ("sway-heavy", 0x5971_7cf1_f591_4023),
+    ];
+    assert_eq!(SCENARIOS.len(), want.len());
+    for (name, h) in want {
+        assert_eq!(fingerprint(name), h, "{name} changed");
+    }
+}
+
+/// Two hundred sea states: every drawn value within the documented envelope, both hemispheres and
+/// every heading quadrant drawn, the biases spread as their 1σ says, each state reproducible from
+/// its seed and different from the next.
+#[test]
+fn sea_states_fill_the_documented_envelope() {
+    use sins_align::sim::{
+        SEA_ANGULAR_PERIOD_S, SEA_LINEAR_PERIOD_S, SEA_MAX_ANGULAR_DEG, SEA_MAX_LATITUDE_DEG,
+        SEA_MAX_LINEAR_M, SEA_MAX_TERMS, SEA_MAX_TILT_DEG,
+    };
+    let states: Vec<Scenario> = (1..=200).map(Scenario::sea).collect();
+    assert_eq!(states[6], Scenario::sea(7));
+    assert_ne!(states[6], states[7]);
+    let (mut south, mut north, mut quadrants) = (0, 0, [0; 4]);
+    let (mut gyro, mut accel) = (Vec::new(), Vec::new());
+    for s in &states {
+        s.validate().unwrap();
+        assert!(s.latitude_deg.abs() <= SEA_MAX_LATITUDE_DEG);
+        south += usize::from(s.latitude_deg < 0.0);
+        north += usize::from(s.latitude_deg > 0.0);
+        let [pitch, roll, yaw] = s.initial_attitude_deg;
+        assert!(pitch.abs() <= SEA_MAX_TILT_DEG && roll.abs() <= SEA_MAX_TILT_DEG);
+        assert!((0.0..360.0).contains(&yaw));
+        quadrants[(yaw / 90.0) as usize] += 1;
+        for (waves, max, (t0, t1)) in [
+            (&s.angular_waves, SEA_MAX_ANGULAR_DEG, SEA_ANGULAR_PERIOD_S),
+            (&s.linear_waves, SEA_MAX_LINEAR_M, SEA_LINEAR_PERIOD_S),
+        ] {
+            for axis in waves {
+                assert!((1..=SEA_MAX_TERMS).contains(&axis.len()));
+                let total: f64 = axis.iter().map(|w| w.amplitude).sum();
+                assert!((0.0..=max * (1.0 + 1e-12)).contains(&total));
+                assert!(axis.iter().all(|w| (t0..=t1).contains(&w.period_s)));
+            }
+        }
+        gyro.extend(s.errors.gyro_bias_dph);
+        accel.extend(s.errors.accel_bias_ug);
+    }
+    assert!(south > 60 && north > 60, "{south} south, {north} north");
+    assert!(quadrants.iter().all(|&q| q > 25), "{quadrants:?}");
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    // 600 draws: the RMS is within ±10 % of the 1σ with overwhelming probability.
+    assert!((rms(&gyro) / 0.01 - 1.0).abs() < 0.1, "{}", rms(&gyro));
+    assert!((rms(&accel) / 100.0 - 1.0).abs() < 0.1, "{}", rms(&accel));
+}
+
+/// Twenty sea states, 120 s each: `pkf`'s 1σ (filter σ and the bias specification's share, root-sum-
+/// square) covers its heading error (at least 85 % of the runs within 3σ, RMS(error/σ) in
+/// [0.5, 2]) and does not understate its level errors (at least 90 % within 3σ). The full
+/// Monte-Carlo (docs/compare-sea.md) gives 97–100 % and yaw RMS(error/σ) 1.23 at 120 s.
+#[test]
+fn pkf_sigma_covers_its_error_over_sea_states() {
+    use sins_align::evaluation::judge_run;
+    use sins_align::{AlignmentConfig, MethodConfig};
+    let methods = [MethodConfig::by_name("pkf").unwrap()];
+    let (mut within, mut sq) = ([0usize; 3], [0.0f64; 3]);
+    let runs = 20;
+    for seed in 1..=runs {
+        let mut s = Scenario::sea(seed);
+        s.duration_s = 120.0;
+        let ctx = AlignmentConfig::at(s.latitude_deg, s.height_m)
+            .context()
+            .unwrap();
+        let j = judge_run(&s, seed, &methods, &ctx, &[120.0]).unwrap()[0][0]
+            .expect("an estimate at 120 s");
+        for i in 0..3 {
+            let z = j.error[i] / j.sigma[i];
+            within[i] += usize::from(z.abs() <= 3.0);
+            sq[i] += z * z;
+        }
+    }
+    let share = within.map(|k| k as f64 / runs as f64);
+    let rms = sq.map(|s| (s / runs as f64).sqrt());
+    assert!(
+        share[0] >= 0.9 && share[1] >= 0.9,
+        "level within 3σ: {share:?}"
+    );
+    assert!(share[2] >= 0.85, "yaw within 3σ: {share:?}");
+    assert!((0.5..=2.0).contains(&rms[2]), "yaw RMS(error/σ) {rms:?}");
+}
