@@ -126,3 +126,33 @@ fn pkf_sigma_covers_its_error_over_sea_states() {
     assert!(share[2] >= 0.85, "yaw within 3σ: {share:?}");
     assert!((0.5..=2.0).contains(&rms[2]), "yaw RMS(error/σ) {rms:?}");
 }
+
+/// `sins-align simulate --scenario sea --seed N` writes the sea state `Scenario::sea(N)` draws,
+/// every value of it, to scenario.toml.
+#[test]
+fn simulate_writes_every_drawn_value_to_scenario_toml() {
+    let dir = std::env::temp_dir().join(format!("sins-align-sea-{}", std::process::id()));
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_sins-align"))
+        .args([
+            "simulate",
+            "--scenario",
+            "sea",
+            "--seed",
+            "5",
+            "--duration",
+            "6",
+        ])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(status.status.success(), "{status:?}");
+    let text = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    let mut table: toml::Table = toml::from_str(&text).unwrap();
+    assert_eq!(table.remove("seed"), Some(toml::Value::Integer(5)));
+    let written: Scenario = table.try_into().unwrap();
+    let mut want = Scenario::sea(5);
+    want.duration_s = 6.0;
+    assert_eq!(written, want);
+}

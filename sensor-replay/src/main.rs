@@ -52,7 +52,8 @@ struct SourceArgs {
     /// (recognised by its magic bytes).
     #[arg(long, value_name = "IMU.csv|FILE.bin")]
     input: Option<PathBuf>,
-    /// Generate the samples with the simulator: static, sway, sway-linear, sway-heavy.
+    /// Generate the samples with the simulator: static, sway, sway-linear, sway-heavy, or sea (a
+    /// random sea state drawn from --seed, as `sins-align simulate --scenario sea` draws it).
     #[arg(long, value_name = "NAME")]
     scenario: Option<String>,
 }
@@ -64,7 +65,7 @@ struct PlayArgs {
     /// With --scenario: length of the run, s (default: the scenario's 600 s).
     #[arg(long, value_name = "S", requires = "scenario")]
     duration: Option<f64>,
-    /// With --scenario: noise seed.
+    /// With --scenario: noise seed (and, for sea, the seed of the sea state).
     #[arg(long, value_name = "N", default_value_t = 1, requires = "scenario")]
     seed: u64,
     /// 1 = real time, N = N times faster, max = as fast as alignd answers.

@@ -65,7 +65,7 @@ pub fn from_file(path: &Path) -> anyhow::Result<Vec<WireImu>> {
 }
 
 /// Simulates scenario `name` (see `sins-align simulate`), optionally shortened or lengthened
-/// to `duration_s`, with noise seed `seed`.
+/// to `duration_s`, with noise seed `seed` (for `sea`, also the seed of the sea state).
 pub fn from_scenario(
     name: &str,
     duration_s: Option<f64>,

@@ -200,12 +200,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "*ratio* = sqrt(mean over runs of (error / limit_rms)²) = RMS error / limit_rms.\n"
         );
     }
-    println!("| t (s) | method | pitch mean | pitch std | roll mean | roll std | yaw mean | yaw std | yaw RMS | pitch ratio | roll ratio | yaw ratio |");
-    println!("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("Per angle, *≤3σ* is the share of runs with |error| ≤ {COVERAGE_SIGMAS}σ and *e/σ* is RMS(error/σ) (1 for a σ that tells the truth).\n");
+    println!("| t (s) | method | pitch mean | pitch std | roll mean | roll std | yaw mean | yaw std | yaw RMS | pitch ratio | roll ratio | yaw ratio | pitch ≤3σ | roll ≤3σ | yaw ≤3σ | pitch e/σ | roll e/σ | yaw e/σ |");
+    println!("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for &c in &checkpoints {
         let ti = at(c)?;
         println!(
-            "| {c} | *limit* | | {:.1} | | {:.1} | | {:.1} | {:.1} | 1.00 | 1.00 | 1.00 |",
+            "| {c} | *limit* | | {:.1} | | {:.1} | | {:.1} | {:.1} | 1.00 | 1.00 | 1.00 | | | | | | |",
             limit_rms(ti, 0),
             limit_rms(ti, 1),
             limit_rms(ti, 2),
@@ -217,8 +218,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 println!("| {c} | {name} | no estimate |");
                 continue;
             }
+            let cov = [0, 1, 2].map(|i| covered(m, ti, i));
+            let z = [0, 1, 2].map(|i| normalised(m, ti, i).rms);
             println!(
-                "| {c} | {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} |",
+                "| {c} | {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {:.0} % | {:.0} % | {:.0} % | {:.2} | {:.2} | {:.2} |",
                 s[0].mean,
                 s[0].std,
                 s[1].mean,
@@ -229,50 +232,35 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 ratio(m, ti, 0).rms,
                 ratio(m, ti, 1).rms,
                 ratio(m, ti, 2).rms,
+                cov[0],
+                cov[1],
+                cov[2],
+                z[0],
+                z[1],
+                z[2],
             );
         }
     }
 
-    println!("\n### Claimed 1σ against the actual error\n");
-    println!("Per angle: the share of runs with |error| ≤ {COVERAGE_SIGMAS}σ, and RMS(error/σ) (1 for a σ that tells the truth).\n");
-    println!("| t (s) | method | pitch ≤3σ | roll ≤3σ | yaw ≤3σ | pitch RMS(e/σ) | roll RMS(e/σ) | yaw RMS(e/σ) |");
-    println!("|---:|---|---:|---:|---:|---:|---:|---:|");
-    for &c in &checkpoints {
-        let ti = at(c)?;
-        for (m, name) in names.iter().enumerate() {
-            if normalised(m, ti, 2).n == 0 {
-                println!("| {c} | {name} | no estimate |");
-                continue;
-            }
-            let cov = [0, 1, 2].map(|i| covered(m, ti, i));
-            let rms = [0, 1, 2].map(|i| normalised(m, ti, i).rms);
-            println!(
-                "| {c} | {name} | {:.0} % | {:.0} % | {:.0} % | {:.2} | {:.2} | {:.2} |",
-                cov[0], cov[1], cov[2], rms[0], rms[1], rms[2]
-            );
-        }
-    }
-
-    println!("\n### Time to accuracy\n");
-    println!("The first time after which the {} ratio (as above, on the {PLOT_STEP_S} s grid) stays below each multiple of the limit.\n", ANGLES[2]);
     println!(
-        "| method | yaw ratio < {}× from (s) | yaw ratio < {}× from (s) |",
-        ACCURACY_FACTORS[0], ACCURACY_FACTORS[1]
+        "\nTime to accuracy: the first time after which the {} ratio (on the {PLOT_STEP_S} s grid, every run with an estimate) stays below {}× and {}× the limit.\n",
+        ANGLES[2], ACCURACY_FACTORS[0], ACCURACY_FACTORS[1]
     );
-    println!("|---|---:|---:|");
     for (m, name) in names.iter().enumerate() {
         let cells = ACCURACY_FACTORS.map(|f| {
-            // Every run must have an estimate: a time where some have none is not yet accurate.
             let ok = |ti: usize| {
                 let r = ratio(m, ti, 2);
                 r.n == runs.len() && r.rms < f
             };
             match (0..times.len()).rev().take_while(|&ti| ok(ti)).last() {
-                Some(ti) => format!("{}", times[ti]),
+                Some(ti) => format!("from {} s", times[ti]),
                 None => format!("not within {duration_s} s"),
             }
         });
-        println!("| {name} | {} | {} |", cells[0], cells[1]);
+        println!(
+            "- {name}: < {}× {}, < {}× {}",
+            ACCURACY_FACTORS[0], cells[0], ACCURACY_FACTORS[1], cells[1]
+        );
     }
 
     if let Some(plot) = plot {
