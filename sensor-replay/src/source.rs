@@ -65,13 +65,13 @@ pub fn from_file(path: &Path) -> anyhow::Result<Vec<WireImu>> {
 }
 
 /// Simulates scenario `name` (see `sins-align simulate`), optionally shortened or lengthened
-/// to `duration_s`, with noise seed `seed`.
+/// to `duration_s`, with noise seed `seed` (for `sea`, also the seed of the sea state).
 pub fn from_scenario(
     name: &str,
     duration_s: Option<f64>,
     seed: u64,
 ) -> anyhow::Result<Vec<WireImu>> {
-    let mut scenario = Scenario::by_name(name)?;
+    let mut scenario = Scenario::for_run(name, seed)?;
     if let Some(duration) = duration_s {
         scenario.duration_s = duration;
     }
