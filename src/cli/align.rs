@@ -65,6 +65,10 @@ pub struct Args {
     /// Exit 1 if any record was rejected, a gap bridged or the alignment restarted.
     #[arg(long)]
     strict: bool,
+    /// Threads of the staged pipeline on a CSV file (parsing, the alignment, formatting the
+    /// attitude rows); the output is the same for every count (default: the cores available).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=256))]
+    threads: Option<u16>,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -90,8 +94,15 @@ struct FileSite {
 
 type Records = Box<dyn Iterator<Item = anyhow::Result<ImuRecord>>>;
 
+/// An opened input: a recording streamed record by record, or a CSV file read whole, to be
+/// parsed on several threads.
+enum Input {
+    Records(Records),
+    Csv(Vec<u8>),
+}
+
 /// The records of a CSV file or, recognised by its magic bytes, a `sensor-replay` recording.
-fn records(path: &Path) -> anyhow::Result<(Records, FileSite)> {
+fn open_input(path: &Path) -> anyhow::Result<(Input, FileSite)> {
     let open = || File::open(path).with_context(|| format!("opening {}", path.display()));
     let mut magic = [0u8; 8];
     let is_recording = open()?.read_exact(&mut magic).is_ok() && magic == recording::MAGIC;
@@ -108,18 +119,18 @@ fn records(path: &Path) -> anyhow::Result<(Records, FileSite)> {
             rate_hz: known(h.rate_hz).filter(|r| *r > 0.0),
         };
         let records = reader.map(move |r| r.with_context(|| format!("reading {name}")));
-        Ok((Box::new(records), site))
+        Ok((Input::Records(Box::new(records)), site))
     } else {
-        let reader = ImuCsvReader::new(BufReader::new(open()?))
-            .with_context(|| format!("reading {name}"))?;
-        let m = reader.metadata();
+        let text = std::fs::read(path).with_context(|| format!("reading {name}"))?;
+        let m = ImuCsvReader::in_memory(&text)
+            .with_context(|| format!("reading {name}"))?
+            .metadata();
         let site = FileSite {
             latitude_deg: m.latitude_deg,
             height_m: m.height_m,
             rate_hz: m.rate_hz,
         };
-        let records = reader.map(move |r| r.with_context(|| format!("reading {name}")));
-        Ok((Box::new(records), site))
+        Ok((Input::Csv(text), site))
     }
 }
 
@@ -201,39 +212,136 @@ fn configure(a: &Args, file: &FileSite) -> anyhow::Result<AlignmentConfig> {
     Ok(config)
 }
 
-/// One row of the attitude CSV per update (or per `interval` of data), fault rows always.
+/// One line of the attitude CSV.
+#[derive(Debug, Clone, Copy)]
+enum Line {
+    /// An estimate at sensor time `t`, s.
+    Estimate(f64, Estimate, AlignState),
+    /// The `fault` row of a sample without an estimate at sensor time `t`, s.
+    Fault(f64),
+}
+
+impl Line {
+    fn write<W: std::io::Write>(&self, w: &mut AttitudeWriter<W>) -> std::io::Result<()> {
+        match self {
+            Line::Estimate(t, e, state) => w.write(*t, e, *state),
+            Line::Fault(t) => w.write_fault(*t),
+        }
+    }
+}
+
+/// Which answers become rows: one per update (or per `interval` of data), fault rows always.
 struct Rows {
-    writer: Option<AttitudeWriter<AtomicFile>>,
+    wanted: bool,
     interval: f64,
     next: f64,
 }
 
 impl Rows {
-    fn answer(
-        &mut self,
-        t: f64,
-        estimate: Option<&Estimate>,
-        state: AlignState,
-    ) -> anyhow::Result<()> {
-        let Some(w) = self.writer.as_mut() else {
-            return Ok(());
-        };
+    fn answer(&mut self, t: f64, estimate: Option<&Estimate>, state: AlignState) -> Option<Line> {
+        if !self.wanted {
+            return None;
+        }
         match estimate {
             Some(e) if e.t >= self.next => {
-                w.write(t, e, state)?;
                 if self.interval > 0.0 {
                     self.next = ((e.t / self.interval).floor() + 1.0) * self.interval;
                 }
+                Some(Line::Estimate(t, *e, state))
             }
-            Some(_) => {}
-            None if state == AlignState::Fault => w.write_fault(t)?,
-            None => {}
+            Some(_) => None,
+            None if state == AlignState::Fault => Some(Line::Fault(t)),
+            None => None,
         }
-        Ok(())
     }
 
     fn restart(&mut self) {
         self.next = f64::NEG_INFINITY;
+    }
+}
+
+/// The sequential heart of `align`, record by record: the input policy, the method, the
+/// lifecycle and the choice of rows, exactly as alignd runs them on a stream.
+struct Alignment<'c> {
+    config: &'c AlignmentConfig,
+    aligner: sins_align::methods::Stages,
+    policy: InputPolicy,
+    lifecycle: Lifecycle,
+    rows: Rows,
+    last: Option<(Estimate, AlignState)>,
+    /// What the plausibility monitor found in the current alignment.
+    finding: Option<sins_align::plausibility::Finding>,
+}
+
+impl<'c> Alignment<'c> {
+    fn new(config: &'c AlignmentConfig, a: &Args) -> anyhow::Result<Alignment<'c>> {
+        Ok(Alignment {
+            config,
+            aligner: config.build()?,
+            policy: InputPolicy::new(&config.input),
+            lifecycle: Lifecycle::new(config.aligned),
+            rows: Rows {
+                wanted: a.output.is_some(),
+                interval: a.interval,
+                next: f64::NEG_INFINITY,
+            },
+            last: None,
+            finding: None,
+        })
+    }
+
+    /// One record; its row, if any, goes to `out`.
+    fn record(
+        &mut self,
+        record: &ImuRecord,
+        out: &mut impl FnMut(Line) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        let Verdict::Accept { sample, restart } = self.policy.check(record) else {
+            return Ok(());
+        };
+        let mut restart = restart;
+        if restart.is_none() {
+            if let Err(e) = self.aligner.push(&sample) {
+                restart = Some(RestartCause::Mechanisation(e));
+            }
+        }
+        let estimate = match restart {
+            // As alignd: a restart before the sample rebuilds the method, which takes the sample;
+            // a sample the mechanisation refused is answered without an estimate and the new
+            // alignment starts at the next one.
+            Some(cause @ RestartCause::Mechanisation(_)) => {
+                self.restart(cause)?;
+                None
+            }
+            Some(cause) => {
+                self.restart(cause)?;
+                self.aligner
+                    .push(&sample)
+                    .with_context(|| format!("record {} at t = {} s", record.seq, sample.t))?;
+                self.aligner.estimate()
+            }
+            None => self.aligner.estimate(),
+        };
+        if let (None, Some(f)) = (self.finding, self.aligner.finding()) {
+            self.finding = Some(*f);
+            self.lifecycle.implausible();
+        }
+        let state = self.lifecycle.answer(estimate.as_ref());
+        if let Some(line) = self.rows.answer(sample.t, estimate.as_ref(), state) {
+            out(line)?;
+        }
+        if let Some(e) = estimate {
+            self.last = Some((e, state));
+        }
+        Ok(())
+    }
+
+    fn restart(&mut self, cause: RestartCause) -> anyhow::Result<()> {
+        self.aligner = self.config.build()?;
+        self.lifecycle.restart(cause);
+        self.rows.restart();
+        self.finding = None;
+        Ok(())
     }
 }
 
@@ -245,68 +353,48 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(output) = &a.output {
         refuse_same_file(&a.input, output)?;
     }
-    let (records, file_site) = records(&a.input)?;
+    let (input, file_site) = open_input(&a.input)?;
     let config = configure(&a, &file_site)?;
-    let mut aligner = config.build()?;
-    let mut policy = InputPolicy::new(&config.input);
-    let mut lifecycle = Lifecycle::new(config.aligned);
-    let mut rows = Rows {
-        writer: match &a.output {
-            Some(p) => Some(AttitudeWriter::new(
-                AtomicFile::create(p).with_context(|| format!("creating {}", p.display()))?,
-            )?),
-            None => None,
-        },
-        interval: a.interval,
-        next: f64::NEG_INFINITY,
+    let mut output = match &a.output {
+        Some(p) => {
+            Some(AtomicFile::create(p).with_context(|| format!("creating {}", p.display()))?)
+        }
+        None => None,
     };
-    let mut last = None;
-    // What the plausibility monitor found in the current alignment.
-    let mut finding = None;
-    for record in records {
-        let record = record?;
-        let Verdict::Accept { sample, restart } = policy.check(&record) else {
-            continue;
-        };
-        let mut restart = restart;
-        if restart.is_none() {
-            if let Err(e) = aligner.push(&sample) {
-                restart = Some(RestartCause::Mechanisation(e));
+    let mut alignment = Alignment::new(&config, &a)?;
+    let threads = match a.threads {
+        Some(n) => usize::from(n),
+        None => std::thread::available_parallelism().map_or(1, usize::from),
+    };
+    let mut writer = match output.as_mut() {
+        Some(file) => Some(AttitudeWriter::new(file)?),
+        None => None,
+    };
+    match input {
+        Input::Records(records) => {
+            for record in records {
+                alignment.record(&record?, &mut |line| {
+                    if let Some(w) = writer.as_mut() {
+                        line.write(w)?;
+                    }
+                    Ok(())
+                })?;
             }
         }
-        let estimate = match restart {
-            // As alignd: a restart before the sample rebuilds the method, which takes the sample;
-            // a sample the mechanisation refused is answered without an estimate and the new
-            // alignment starts at the next one.
-            Some(cause @ RestartCause::Mechanisation(_)) => {
-                aligner = config.build()?;
-                lifecycle.restart(cause);
-                rows.restart();
-                finding = None;
-                None
-            }
-            Some(cause) => {
-                aligner = config.build()?;
-                lifecycle.restart(cause);
-                rows.restart();
-                finding = None;
-                aligner
-                    .push(&sample)
-                    .with_context(|| format!("record {} at t = {} s", record.seq, sample.t))?;
-                aligner.estimate()
-            }
-            None => aligner.estimate(),
-        };
-        if let (None, Some(f)) = (finding, aligner.finding()) {
-            finding = Some(*f);
-            lifecycle.implausible();
-        }
-        let state = lifecycle.answer(estimate.as_ref());
-        rows.answer(sample.t, estimate.as_ref(), state)?;
-        if let Some(e) = estimate {
-            last = Some((e, state));
+        Input::Csv(text) => {
+            // The header is written; the staged pipeline appends the rows, formatted apart.
+            let rows = writer.take().map(AttitudeWriter::finish).transpose()?;
+            staged::run(&text, &a.input, threads, &mut alignment, rows)?;
         }
     }
+    drop(writer);
+    let Alignment {
+        mut policy,
+        last,
+        finding,
+        aligner,
+        ..
+    } = alignment;
     policy.end_bursts();
     let counters = policy.counters();
     if counters.eventful() {
@@ -339,8 +427,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.strict && counters.eventful() {
         bail!("--strict: the input was not clean ({})", counters.summary());
     }
-    if let Some(w) = rows.writer.take() {
-        w.finish()?.commit().with_context(|| {
+    if let Some(file) = output.take() {
+        file.commit().with_context(|| {
             format!(
                 "writing {}",
                 a.output.as_deref().unwrap_or(Path::new("")).display()
@@ -365,4 +453,224 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         s[0], s[1], s[2]
     );
     Ok(())
+}
+
+/// `align` on a CSV file with several threads: the file is cut at line boundaries into chunks,
+/// and each thread takes whatever is most urgent next:
+///
+/// 1. the alignment of the next parsed chunk, in file order (the interval rule, the input
+///    policy, the method, the lifecycle: [`Alignment::record`], sequential by nature, so one
+///    thread at a time);
+/// 2. formatting the attitude rows of an aligned chunk, then writing every formatted chunk
+///    that is next in file order;
+/// 3. parsing the next chunk, at most a window of chunks ahead of the alignment (bounded
+///    memory).
+///
+/// So parsing, the alignment and formatting overlap, the chunks' parsing and formatting run on
+/// every thread, and the records, the rows and their order are those of one thread.
+mod staged {
+    use super::{Alignment, Line};
+    use anyhow::Context;
+    use sins_align::io::{AtomicFile, AttitudeWriter, ImuCsvReader};
+    use std::io::Write;
+    use std::path::Path;
+    use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
+
+    /// Bytes of CSV per chunk, about: enough rows (~7 000) that taking a task costs nothing
+    /// beside it, small enough that every thread starts at once and the alignment never waits
+    /// long for the next chunk.
+    const CHUNK_BYTES: usize = 1 << 20;
+
+    /// Chunks parsed ahead of the alignment, per thread.
+    const AHEAD_PER_THREAD: usize = 4;
+
+    /// A task a thread took.
+    enum Task<R> {
+        Parse(usize),
+        Align(usize, R),
+        Format(usize, Vec<Line>),
+    }
+
+    /// What the threads share, under one lock (taken once per chunk-sized task).
+    struct Board<R> {
+        chunks: usize,
+        ahead: usize,
+        next_parse: usize,
+        /// Parsed chunks waiting for the alignment, by index.
+        parsed: Vec<Option<R>>,
+        next_align: usize,
+        aligning: bool,
+        to_format: Vec<(usize, Vec<Line>)>,
+        /// Formatted rows waiting to be written in order, by index.
+        formatted: Vec<Option<Vec<u8>>>,
+        next_write: usize,
+        /// The first failure; every thread stops.
+        failed: Option<anyhow::Error>,
+    }
+
+    impl<R> Board<R> {
+        /// The most urgent task, `None` when there is nothing to do now.
+        fn take(&mut self) -> Option<Task<R>> {
+            if !self.aligning && self.next_align < self.chunks {
+                if let Some(rows) = self.parsed[self.next_align].take() {
+                    self.aligning = true;
+                    return Some(Task::Align(self.next_align, rows));
+                }
+            }
+            if let Some((k, lines)) = self.to_format.pop() {
+                return Some(Task::Format(k, lines));
+            }
+            if self.next_parse < self.chunks && self.next_parse < self.next_align + self.ahead {
+                self.next_parse += 1;
+                return Some(Task::Parse(self.next_parse - 1));
+            }
+            None
+        }
+
+        /// Every chunk aligned and written, or a failure.
+        fn done(&self) -> bool {
+            self.failed.is_some() || self.next_write == self.chunks
+        }
+    }
+
+    fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+        m.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Runs `alignment` over the records of the CSV file `text` on `threads` threads, appending the attitude
+    /// rows (formatted exactly as [`AttitudeWriter`] does) to `rows`, whose header is written.
+    pub(super) fn run(
+        text: &[u8],
+        path: &Path,
+        threads: usize,
+        alignment: &mut Alignment<'_>,
+        rows: Option<&mut AtomicFile>,
+    ) -> anyhow::Result<()> {
+        let name = path.display();
+        let csv = ImuCsvReader::in_memory(text).with_context(|| format!("reading {name}"))?;
+        let chunks = csv.chunks((csv.body_bytes() / CHUNK_BYTES).max(threads));
+        let mut intervals = csv.intervals();
+        let wanted = rows.is_some();
+        let header = AttitudeWriter::new(Vec::new())?.finish()?.len();
+        // The sequential part: records of a parsed chunk, in order, then the method on each.
+        let align = Mutex::new(|parsed, lines: &mut Vec<Line>| -> anyhow::Result<()> {
+            let mut records = Vec::new();
+            let read = intervals.records(parsed, &mut records);
+            for record in &records {
+                alignment.record(record, &mut |line| {
+                    lines.push(line);
+                    Ok(())
+                })?;
+            }
+            read.with_context(|| format!("reading {name}"))
+        });
+        let output = Mutex::new(rows);
+        let board = Mutex::new(Board {
+            chunks: chunks.len(),
+            ahead: AHEAD_PER_THREAD * threads,
+            next_parse: 0,
+            parsed: (0..chunks.len()).map(|_| None).collect(),
+            next_align: 0,
+            aligning: false,
+            to_format: Vec::new(),
+            formatted: (0..chunks.len()).map(|_| None).collect(),
+            next_write: 0,
+            failed: None,
+        });
+        let wake = Condvar::new();
+        let work = || loop {
+            let task = {
+                let mut b = lock(&board);
+                loop {
+                    if b.done() {
+                        return;
+                    }
+                    match b.take() {
+                        Some(task) => break task,
+                        None => b = wake.wait(b).unwrap_or_else(PoisonError::into_inner),
+                    }
+                }
+            };
+            let result = match task {
+                Task::Parse(k) => {
+                    let parsed = chunks[k].parse();
+                    lock(&board).parsed[k] = Some(parsed);
+                    Ok(())
+                }
+                Task::Align(k, parsed) => {
+                    let mut lines = Vec::new();
+                    let result = (*lock(&align))(parsed, &mut lines);
+                    let mut b = lock(&board);
+                    b.aligning = false;
+                    b.next_align += 1;
+                    if wanted {
+                        b.to_format.push((k, lines));
+                    } else {
+                        b.formatted[k] = Some(Vec::new());
+                    }
+                    drop(b);
+                    result.and_then(|()| write_ready(&board, &output))
+                }
+                Task::Format(k, lines) => format(&lines, header).and_then(|text| {
+                    lock(&board).formatted[k] = Some(text);
+                    write_ready(&board, &output)
+                }),
+            };
+            let mut b = lock(&board);
+            if let Err(e) = result {
+                b.failed.get_or_insert(e);
+            }
+            drop(b);
+            wake.notify_all();
+        };
+        std::thread::scope(|scope| {
+            for _ in 1..threads {
+                scope.spawn(work);
+            }
+            work();
+        });
+        drop(align);
+        let board = board.into_inner().unwrap_or_else(PoisonError::into_inner);
+        if let Some(e) = board.failed {
+            return Err(e);
+        }
+        intervals
+            .finish()
+            .with_context(|| format!("reading {name}"))
+    }
+
+    /// The rows' text, as [`AttitudeWriter`] writes them after its header of `header` bytes.
+    fn format(lines: &[Line], header: usize) -> anyhow::Result<Vec<u8>> {
+        let mut w = AttitudeWriter::new(Vec::with_capacity(header + 160 * lines.len()))?;
+        for line in lines {
+            line.write(&mut w)?;
+        }
+        let mut text = w.finish()?;
+        text.drain(..header);
+        Ok(text)
+    }
+
+    /// Writes every formatted chunk that is next in file order; one writer at a time.
+    fn write_ready<R>(
+        board: &Mutex<Board<R>>,
+        output: &Mutex<Option<&mut AtomicFile>>,
+    ) -> anyhow::Result<()> {
+        let mut out = lock(output);
+        loop {
+            let text = {
+                let mut b = lock(board);
+                let k = b.next_write;
+                match b.formatted.get_mut(k).and_then(Option::take) {
+                    Some(text) => {
+                        b.next_write += 1;
+                        text
+                    }
+                    None => return Ok(()),
+                }
+            };
+            if let Some(file) = out.as_mut() {
+                file.write_all(&text)?;
+            }
+        }
+    }
 }

@@ -57,135 +57,182 @@ impl CsvMetadata {
     }
 }
 
-/// Streaming reader of the IMU CSV: yields records in file order, or the first syntax error with its line.
-pub struct ImuCsvReader<R: BufRead> {
-    lines: TextLines<R>,
-    line_no: usize,
+/// How the rows of one file are laid out, from its header.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
     kind: SampleKind,
-    metadata: CsvMetadata,
     /// Index of each of the 7 wanted columns in a row.
     index: [usize; 7],
     names: [&'static str; 7],
     width: usize,
-    /// A parsed row waiting to be yielded (the second row, read to give the first its interval).
-    held: Option<Row>,
-    /// Latest time so far and the interval of the previous row, ns.
-    latest: Option<(u64, u64)>,
-    /// Rows yielded.
-    seq: u64,
-    failed: bool,
 }
 
-impl<R: BufRead> ImuCsvReader<R> {
-    /// Reads comments and the header.
-    pub fn new(reader: R) -> Result<Self, IoError> {
-        let mut lines = TextLines::new(reader);
-        let mut line_no = 0;
-        let mut metadata = CsvMetadata::default();
-        let header = loop {
-            match lines.next() {
-                None => return Err(format_error(line_no + 1, None, "no header line").into()),
-                Some(line) => {
-                    let (n, line) = line?;
-                    line_no = n;
-                    let trimmed = line.trim();
-                    if let Some(comment) = trimmed.strip_prefix('#') {
-                        metadata.read_comment(comment);
-                    } else if !trimmed.is_empty() {
-                        break trimmed.to_owned();
-                    }
+/// Reads the comments and the header: the header's line number, the layout and the metadata.
+fn read_header<R: BufRead>(
+    lines: &mut TextLines<R>,
+) -> Result<(usize, Layout, CsvMetadata), IoError> {
+    let mut line_no = 0;
+    let mut metadata = CsvMetadata::default();
+    let header = loop {
+        match lines.next() {
+            None => return Err(format_error(line_no + 1, None, "no header line").into()),
+            Some(line) => {
+                let (n, line) = line?;
+                line_no = n;
+                let trimmed = line.trim();
+                if let Some(comment) = trimmed.strip_prefix('#') {
+                    metadata.read_comment(comment);
+                } else if !trimmed.is_empty() {
+                    break trimmed.to_owned();
                 }
             }
-        };
-        let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-        let find = |names: &[&'static str; 7]| -> Option<[usize; 7]> {
-            let mut idx = [0; 7];
-            for (k, n) in names.iter().enumerate() {
-                idx[k] = cols.iter().position(|c| c == n)?;
-            }
-            Some(idx)
-        };
-        let (kind, index, names) = if let Some(i) = find(&INCREMENT_COLUMNS) {
-            (SampleKind::Increment, i, INCREMENT_COLUMNS)
-        } else if let Some(i) = find(&RATE_COLUMNS) {
-            (SampleKind::Rate, i, RATE_COLUMNS)
-        } else {
-            return Err(format_error(
-                line_no,
-                None,
-                &format!("header '{header}' has neither t,dtx,dty,dtz,dvx,dvy,dvz nor t,gx,gy,gz,ax,ay,az"),
-            )
-            .into());
-        };
-        Ok(ImuCsvReader {
-            lines,
+        }
+    };
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let find = |names: &[&'static str; 7]| -> Option<[usize; 7]> {
+        let mut idx = [0; 7];
+        for (k, n) in names.iter().enumerate() {
+            idx[k] = cols.iter().position(|c| c == n)?;
+        }
+        Some(idx)
+    };
+    let (kind, index, names) = if let Some(i) = find(&INCREMENT_COLUMNS) {
+        (SampleKind::Increment, i, INCREMENT_COLUMNS)
+    } else if let Some(i) = find(&RATE_COLUMNS) {
+        (SampleKind::Rate, i, RATE_COLUMNS)
+    } else {
+        return Err(format_error(
             line_no,
+            None,
+            &format!(
+                "header '{header}' has neither t,dtx,dty,dtz,dvx,dvy,dvz nor t,gx,gy,gz,ax,ay,az"
+            ),
+        )
+        .into());
+    };
+    let layout = Layout {
+        kind,
+        index,
+        names,
+        width: cols.len(),
+    };
+    Ok((line_no, layout, metadata))
+}
+
+impl Layout {
+    /// One line after the header: `None` for a blank line or a comment, else its row or the
+    /// syntax error naming line `line_no` (and the column).
+    fn parse_line(&self, line_no: usize, line: &str) -> Option<Result<Row, FormatError>> {
+        let trimmed = line.trim();
+        if trimmed.is_empty() || trimmed.starts_with('#') {
+            return None;
+        }
+        // The wanted cells by column, without collecting the row (no allocation per line).
+        let mut cells = [""; 7];
+        let mut fields = 0;
+        for (j, field) in trimmed.split(',').enumerate() {
+            fields += 1;
+            for (k, &i) in self.index.iter().enumerate() {
+                if i == j {
+                    cells[k] = field.trim();
+                }
+            }
+        }
+        if fields != self.width {
+            let msg = format!("expected {} fields, found {fields}", self.width);
+            return Some(Err(format_error(line_no, None, &msg)));
+        }
+        let mut v = [0.0; 7];
+        for (k, text) in cells.iter().enumerate() {
+            match text.parse::<f64>() {
+                // Non-finite values are the input policy's to count (as on the wire); a
+                // time must be one.
+                Ok(x) if k > 0 || x.is_finite() => v[k] = x,
+                _ => {
+                    let msg = format!(
+                        "'{text}' is not a {}number",
+                        if k == 0 { "finite " } else { "" }
+                    );
+                    return Some(Err(format_error(line_no, Some(self.names[k]), &msg)));
+                }
+            }
+        }
+        let Some(t_ns) = to_ns(v[0]) else {
+            let msg = format!("time {} s is not in [0, 1.8e10] s", v[0]);
+            return Some(Err(format_error(line_no, Some("t"), &msg)));
+        };
+        Some(Ok((line_no, t_ns, [v[1], v[2], v[3]], [v[4], v[5], v[6]])))
+    }
+}
+
+/// The interval rule of the module doc, applied to the parsed rows in file order: turns rows
+/// into records (`seq` from 0, `dt_ns`). Cheap and sequential: it depends on the previous row.
+#[derive(Debug, Clone)]
+pub struct Intervals {
+    kind: SampleKind,
+    /// The first row, held until the second gives it its interval.
+    first: Option<Row>,
+    /// Latest time so far and the interval of the previous row, ns.
+    latest: Option<(u64, u64)>,
+    /// Records made.
+    seq: u64,
+}
+
+impl Intervals {
+    fn new(kind: SampleKind) -> Intervals {
+        Intervals {
             kind,
-            metadata,
-            index,
-            names,
-            width: cols.len(),
-            held: None,
+            first: None,
             latest: None,
             seq: 0,
-            failed: false,
-        })
+        }
     }
 
-    /// Rates or increments.
-    pub fn kind(&self) -> SampleKind {
-        self.kind
-    }
-
-    /// The site and rate the comments carry.
-    pub fn metadata(&self) -> CsvMetadata {
-        self.metadata
-    }
-
-    fn next_row(&mut self) -> Option<Result<Row, IoError>> {
-        loop {
-            let (n, line) = match self.lines.next()? {
-                Ok(l) => l,
-                Err(e) => return Some(Err(e)),
+    /// The next row in file order; its records (none for the first row, two for the second)
+    /// go to `out`.
+    fn push(&mut self, row: Row, out: &mut impl FnMut(ImuRecord)) -> Result<(), FormatError> {
+        let Some((latest, interval)) = self.latest else {
+            let Some(first) = self.first.take() else {
+                self.first = Some(row);
+                return Ok(());
             };
-            self.line_no = n;
-            let trimmed = line.trim();
-            if trimmed.is_empty() || trimmed.starts_with('#') {
-                continue;
+            if row.1 <= first.1 {
+                return Err(format_error(
+                    row.0,
+                    Some("t"),
+                    &format!(
+                        "time {} s does not advance past the first row's {} s, so the file has no sample interval",
+                        row.1 as f64 / 1e9,
+                        first.1 as f64 / 1e9
+                    ),
+                ));
             }
-            let fields: Vec<&str> = trimmed.split(',').map(str::trim).collect();
-            if fields.len() != self.width {
-                let msg = format!("expected {} fields, found {}", self.width, fields.len());
-                return Some(Err(format_error(self.line_no, None, &msg).into()));
-            }
-            let mut v = [0.0; 7];
-            for k in 0..7 {
-                let text = fields[self.index[k]];
-                match text.parse::<f64>() {
-                    // Non-finite values are the input policy's to count (as on the wire); a
-                    // time must be one.
-                    Ok(x) if k > 0 || x.is_finite() => v[k] = x,
-                    _ => {
-                        let msg = format!(
-                            "'{text}' is not a {}number",
-                            if k == 0 { "finite " } else { "" }
-                        );
-                        return Some(Err(
-                            format_error(self.line_no, Some(self.names[k]), &msg).into()
-                        ));
-                    }
-                }
-            }
-            let Some(t_ns) = to_ns(v[0]) else {
-                let msg = format!("time {} s is not in [0, 1.8e10] s", v[0]);
-                return Some(Err(format_error(self.line_no, Some("t"), &msg).into()));
-            };
-            return Some(Ok((
-                self.line_no,
-                t_ns,
-                [v[1], v[2], v[3]],
-                [v[4], v[5], v[6]],
-            )));
+            // The first row's interval is the second's.
+            let interval = row.1 - first.1;
+            self.latest = Some((first.1, interval));
+            out(self.record(&first, interval));
+            return self.push(row, out);
+        };
+        let step = row.1.saturating_sub(latest);
+        let dt_ns = if step > 0 && step as f64 <= 1.5 * interval as f64 {
+            step
+        } else {
+            interval
+        };
+        self.latest = Some((latest.max(row.1), dt_ns));
+        out(self.record(&row, dt_ns));
+        Ok(())
+    }
+
+    /// After the last row: a file of a single row has no sample interval.
+    fn finish(&mut self) -> Result<(), FormatError> {
+        match self.first.take() {
+            Some(first) => Err(format_error(
+                first.0,
+                None,
+                "a single row has no sample interval",
+            )),
+            None => Ok(()),
         }
     }
 
@@ -203,6 +250,76 @@ impl<R: BufRead> ImuCsvReader<R> {
     }
 }
 
+/// Streaming reader of the IMU CSV: yields records in file order, or the first syntax error with its line.
+pub struct ImuCsvReader<R: BufRead> {
+    lines: TextLines<R>,
+    layout: Layout,
+    metadata: CsvMetadata,
+    intervals: Intervals,
+    /// Records made but not yet yielded (the second row makes two).
+    ready: std::collections::VecDeque<ImuRecord>,
+    failed: bool,
+}
+
+impl<R: BufRead> ImuCsvReader<R> {
+    /// Reads comments and the header.
+    pub fn new(reader: R) -> Result<Self, IoError> {
+        let mut lines = TextLines::new(reader);
+        let (_, layout, metadata) = read_header(&mut lines)?;
+        Ok(ImuCsvReader {
+            lines,
+            layout,
+            metadata,
+            intervals: Intervals::new(layout.kind),
+            ready: std::collections::VecDeque::with_capacity(2),
+            failed: false,
+        })
+    }
+
+    /// Rates or increments.
+    pub fn kind(&self) -> SampleKind {
+        self.layout.kind
+    }
+
+    /// The site and rate the comments carry.
+    pub fn metadata(&self) -> CsvMetadata {
+        self.metadata
+    }
+
+    /// The next record, reading as many lines as that takes; `None` at the end of the input.
+    fn read_next(&mut self) -> Option<Result<ImuRecord, IoError>> {
+        loop {
+            if let Some(record) = self.ready.pop_front() {
+                return Some(Ok(record));
+            }
+            let Some(line) = self.lines.next() else {
+                return self.intervals.finish().err().map(|e| Err(e.into()));
+            };
+            let (n, line) = match line {
+                Ok(l) => l,
+                Err(e) => return Some(Err(e)),
+            };
+            let row = match self.layout.parse_line(n, &line) {
+                None => continue,
+                Some(Ok(row)) => row,
+                Some(Err(e)) => return Some(Err(e.into())),
+            };
+            let ready = &mut self.ready;
+            if let Err(e) = self.intervals.push(row, &mut |r| ready.push_back(r)) {
+                return Some(Err(e.into()));
+            }
+        }
+    }
+}
+
+impl<'a> ImuCsvReader<&'a [u8]> {
+    /// The whole file in memory, to be parsed on several threads ([`ImuCsvText`]): the same
+    /// records and the same first error as the streaming reader on the same bytes.
+    pub fn in_memory(text: &'a [u8]) -> Result<ImuCsvText<'a>, IoError> {
+        ImuCsvText::new(text)
+    }
+}
+
 impl<R: BufRead> Iterator for ImuCsvReader<R> {
     type Item = Result<ImuRecord, IoError>;
 
@@ -210,62 +327,190 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
         if self.failed {
             return None;
         }
-        let result = (|| {
-            let Some((latest, interval)) = self.latest else {
-                // First row: its interval is the second's.
-                let first = match self.next_row()? {
-                    Ok(r) => r,
-                    Err(e) => return Some(Err(e)),
-                };
-                let second = match self.next_row() {
-                    None => {
-                        return Some(Err(format_error(
-                            first.0,
-                            None,
-                            "a single row has no sample interval",
-                        )
-                        .into()))
-                    }
-                    Some(Err(e)) => return Some(Err(e)),
-                    Some(Ok(r)) => r,
-                };
-                if second.1 <= first.1 {
-                    return Some(Err(format_error(
-                        second.0,
-                        Some("t"),
-                        &format!(
-                            "time {} s does not advance past the first row's {} s, so the file has no sample interval",
-                            second.1 as f64 / 1e9,
-                            first.1 as f64 / 1e9
-                        ),
-                    )
-                    .into()));
-                }
-                let interval = second.1 - first.1;
-                self.latest = Some((first.1, interval));
-                self.held = Some(second);
-                return Some(Ok(self.record(&first, interval)));
-            };
-            let row = match self.held.take() {
-                Some(r) => r,
-                None => match self.next_row()? {
-                    Ok(r) => r,
-                    Err(e) => return Some(Err(e)),
-                },
-            };
-            let step = row.1.saturating_sub(latest);
-            let dt_ns = if step > 0 && step as f64 <= 1.5 * interval as f64 {
-                step
-            } else {
-                interval
-            };
-            self.latest = Some((latest.max(row.1), dt_ns));
-            Some(Ok(self.record(&row, dt_ns)))
-        })();
+        let result = self.read_next();
         if matches!(result, Some(Err(_))) {
             self.failed = true;
         }
         result
+    }
+}
+
+/// The IMU CSV held in memory, to be parsed on several threads: the same records and the same
+/// first error as [`ImuCsvReader`] on the same bytes.
+///
+/// [`ImuCsvText::new`] reads the comments and the header, [`chunks`](ImuCsvText::chunks)
+/// splits the rest at line boundaries, [`CsvChunk::parse`] parses one chunk (on any thread),
+/// and [`ImuCsvText::intervals`] then turns the parsed chunks, taken in file order, into
+/// records ([`CsvRows::records`]): the interval rule depends on the previous row, so it runs
+/// after the parallel parse, sequentially (it is cheap).
+#[derive(Debug, Clone, Copy)]
+pub struct ImuCsvText<'a> {
+    body: &'a [u8],
+    /// Line number of the body's first line.
+    first_line: usize,
+    layout: Layout,
+    metadata: CsvMetadata,
+}
+
+/// A run of whole lines of an [`ImuCsvText`].
+#[derive(Debug, Clone, Copy)]
+pub struct CsvChunk<'a> {
+    text: &'a [u8],
+    layout: Layout,
+}
+
+/// The rows of one [`CsvChunk`], up to its first error; line numbers counted from the chunk's
+/// start until [`ImuCsvText::intervals`] places the chunk in the file.
+#[derive(Debug)]
+pub struct CsvRows {
+    rows: Vec<Row>,
+    error: Option<FormatError>,
+    /// Lines in the chunk.
+    lines: usize,
+}
+
+/// Places parsed chunks in the file, in order, and applies the interval rule
+/// ([`ImuCsvText::intervals`]).
+#[derive(Debug, Clone)]
+pub struct CsvIntervals {
+    intervals: Intervals,
+    /// Line number of the next chunk's first line.
+    next_line: usize,
+    failed: bool,
+}
+
+impl<'a> ImuCsvText<'a> {
+    /// Reads the comments and the header of `text`, the whole file.
+    pub fn new(text: &'a [u8]) -> Result<ImuCsvText<'a>, IoError> {
+        let (header_line, layout, metadata) = read_header(&mut TextLines::new(text))?;
+        // The body starts after the header's line end (TextLines counts a line per `\n`).
+        let mut start = 0;
+        for _ in 0..header_line {
+            start = match text[start..].iter().position(|&b| b == b'\n') {
+                Some(i) => start + i + 1,
+                None => text.len(),
+            };
+        }
+        Ok(ImuCsvText {
+            body: &text[start..],
+            first_line: header_line + 1,
+            layout,
+            metadata,
+        })
+    }
+
+    /// The site and rate the comments carry.
+    pub fn metadata(&self) -> CsvMetadata {
+        self.metadata
+    }
+
+    /// Bytes after the header.
+    pub fn body_bytes(&self) -> usize {
+        self.body.len()
+    }
+
+    /// The rows after the header in `n` (at least 1) chunks of about equal size, each made of
+    /// whole lines, in file order.
+    pub fn chunks(&self, n: usize) -> Vec<CsvChunk<'a>> {
+        let n = n.max(1);
+        let body = self.body;
+        let mut chunks = Vec::with_capacity(n);
+        let mut start = 0;
+        for k in 1..=n {
+            let mut end = (body.len() * k / n).max(start);
+            if k < n {
+                end = match body[end..].iter().position(|&b| b == b'\n') {
+                    Some(i) => end + i + 1,
+                    None => body.len(),
+                };
+            } else {
+                end = body.len();
+            }
+            if end > start {
+                chunks.push(CsvChunk {
+                    text: &body[start..end],
+                    layout: self.layout,
+                });
+            }
+            start = end;
+        }
+        chunks
+    }
+
+    /// The interval rule over the chunks' rows, to be fed in file order.
+    pub fn intervals(&self) -> CsvIntervals {
+        CsvIntervals {
+            intervals: Intervals::new(self.layout.kind),
+            next_line: self.first_line,
+            failed: false,
+        }
+    }
+}
+
+impl CsvChunk<'_> {
+    /// Parses the chunk's lines as [`ImuCsvReader`] does (line ends, UTF-8, blank lines and
+    /// comments, cells), up to the first error.
+    pub fn parse(&self) -> CsvRows {
+        let mut rows = Vec::with_capacity(self.text.len() / 64);
+        let mut lines = 0;
+        let mut error = None;
+        for bytes in self.text.split_inclusive(|&b| b == b'\n') {
+            lines += 1;
+            let bytes = bytes.strip_suffix(b"\n").unwrap_or(bytes);
+            let bytes = bytes.strip_suffix(b"\r").unwrap_or(bytes);
+            let line = match std::str::from_utf8(bytes) {
+                Ok(line) => line,
+                Err(e) => {
+                    let msg = format!("not UTF-8 text (byte {})", e.valid_up_to() + 1);
+                    error = Some(format_error(lines - 1, None, &msg));
+                    break;
+                }
+            };
+            match self.layout.parse_line(lines - 1, line) {
+                None => {}
+                Some(Ok(row)) => rows.push(row),
+                Some(Err(e)) => {
+                    error = Some(e);
+                    break;
+                }
+            }
+        }
+        CsvRows { rows, error, lines }
+    }
+}
+
+impl CsvIntervals {
+    /// The records of the next chunk in file order, appended to `out`; the chunk's error, or
+    /// the interval rule's, ends the file (later chunks give nothing).
+    pub fn records(&mut self, chunk: CsvRows, out: &mut Vec<ImuRecord>) -> Result<(), IoError> {
+        if self.failed {
+            return Ok(());
+        }
+        let base = self.next_line;
+        self.next_line += chunk.lines;
+        let result = (|| {
+            for (line, t_ns, gyro, accel) in chunk.rows {
+                self.intervals
+                    .push((base + line, t_ns, gyro, accel), &mut |r| out.push(r))?;
+            }
+            match chunk.error {
+                Some(mut e) => {
+                    e.line += base;
+                    Err(e)
+                }
+                None => Ok(()),
+            }
+        })();
+        self.failed = result.is_err();
+        Ok(result?)
+    }
+
+    /// After the last chunk: a file of a single row has no sample interval.
+    pub fn finish(&mut self) -> Result<(), IoError> {
+        if self.failed {
+            return Ok(());
+        }
+        Ok(self.intervals.finish()?)
     }
 }
 
@@ -462,6 +707,50 @@ mod tests {
         for (a, b) in samples.iter().zip(&back) {
             let b = b.to_sample().unwrap();
             assert_eq!((a.t, a.gyro, a.accel), (b.t, b.gyro, b.accel));
+        }
+    }
+
+    /// Every record and the first error of the parallel path, for `n` chunks.
+    fn read_in_chunks(bytes: &[u8], n: usize) -> Result<Vec<ImuRecord>, IoError> {
+        let csv = ImuCsvText::new(bytes)?;
+        let mut intervals = csv.intervals();
+        let mut out = Vec::new();
+        for chunk in csv.chunks(n) {
+            intervals.records(chunk.parse(), &mut out)?;
+        }
+        intervals.finish()?;
+        Ok(out)
+    }
+
+    #[test]
+    fn chunks_parsed_apart_give_the_streaming_readers_records_and_errors() {
+        let texts: [&[u8]; 8] = [
+            b"# c\nt,dtx,dty,dtz,dvx,dvy,dvz\n0.01,1,2,3,4,5,6\n\n# mid\n0.02,1,2,3,4,5,6\n0.03,1,2,3,4,5,6\n0.02,1,2,3,4,5,6\n0.10,1,2,3,4,5,6\n0.105,NaN,2,3,4,5,6\n",
+            "\u{feff}# latitude_deg=3\r\nt,gx,gy,gz,ax,ay,az\r\n0.005,0,0,0,0,0,9.8\r\n0.010,0,0,0,0,0,9.8\r\n0.015,0,0,0,0,0,9.8".as_bytes(),
+            b"t,dtx,dty,dtz,dvx,dvy,dvz\n0.01,0,0,0,0,0,0\n0.02,0,0,0,0,0,0\n0.03,0,abc,0,0,0,0\n0.04,0,0,0,0,0,0\n",
+            b"t,dtx,dty,dtz,dvx,dvy,dvz\n0.01,0,0,0,0,0,0\n0.02,0,0\n",
+            b"t,dtx,dty,dtz,dvx,dvy,dvz\n0.02,0,0,0,0,0,0\n\n0.02,0,0,0,0,0,0\n",
+            b"t,dtx,dty,dtz,dvx,dvy,dvz\n0.02,0,0,0,0,0,0\n\n",
+            b"t,dtx,dty,dtz,dvx,dvy,dvz\n",
+            b"t,dtx,dty,dtz,dvx,dvy,dvz\n0.01,0,0,0,0,0,0\n0.02,0,0,0,0,0,0\n\xff\n",
+        ];
+        for bytes in texts {
+            let streamed: Result<Vec<ImuRecord>, IoError> =
+                ImuCsvReader::new(bytes).and_then(|r| r.collect());
+            for n in 1..=6 {
+                let chunked = read_in_chunks(bytes, n);
+                let text = String::from_utf8_lossy(bytes);
+                match (&streamed, &chunked) {
+                    // Debug text, so that NaN cells compare equal.
+                    (Ok(a), Ok(b)) => {
+                        assert_eq!(format!("{a:?}"), format!("{b:?}"), "{text:?} in {n} chunks")
+                    }
+                    (Err(a), Err(b)) => {
+                        assert_eq!(a.to_string(), b.to_string(), "{text:?} in {n} chunks")
+                    }
+                    _ => panic!("{text:?} in {n} chunks: {streamed:?} vs {chunked:?}"),
+                }
+            }
         }
     }
 }
