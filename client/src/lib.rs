@@ -77,14 +77,16 @@
 //! | 40 | `q_b_n` (w, x, y, z) | [f64; 4] | | 140 | `method` | [u8; 16] |
 //! | 72 | `pitch_deg` | f64 | | 156 | `reserved` | [u8; 4] |
 //!
-//! [`AlignStatus`] (layout version 2), 176 bytes: `layout_version` u32 @0, `state` u32 @4, then u64 counters
+//! [`AlignStatus`] (layout version 3), 256 bytes: `layout_version` u32 @0, `state` u32 @4, then u64 counters
 //! `received` @8, `accepted` @16, `rejected_total` @24, `rejected_non_finite` @32,
 //! `rejected_out_of_range` @40, `rejected_time_backwards` @48, `rejected_bad_interval` @56,
 //! `rejected_bad_layout` @64, `gaps` @72, `missing_samples` @80, `published` @88, `dropped` @96,
 //! `restarts` @104, `elapsed_s` f64 @112, then u64 `latency_p50_ns` @120, `latency_p90_ns` @128,
 //! `latency_p99_ns` @136, `latency_max_ns` @144, `latency_count` @152, then the daemon's
 //! `CLOCK_MONOTONIC` in ns: `publish_ns` @160 (when it published this status) and `started_ns`
-//! @168 (when it started).
+//! @168 (when it started), then the pipeline's load as `[u32; 5]` arrays indexed by stage
+//! ([`PIPELINE_STAGES`]: ingest, mechanisation, axes, solve, publish): `queue` @176,
+//! `queue_peak` @196, `batch` @216, `batch_peak` @236.
 //!
 //! ## Latency
 //!
@@ -138,7 +140,7 @@ pub use services::{
 pub use subscriber::{AttitudeSubscriber, ImuSubscriber, StatusSubscriber, Subscriber, WaitMode};
 pub use wire::{
     AlignState, AlignStatus, AttitudeSample, ImuSample, SampleKind, ATTITUDE_LAYOUT_VERSION,
-    IMU_LAYOUT_VERSION, STATUS_LAYOUT_VERSION,
+    IMU_LAYOUT_VERSION, PIPELINE_STAGES, STATUS_LAYOUT_VERSION,
 };
 
 /// Node name used by the `open(..)` constructors and [`request_restart`].

@@ -17,8 +17,12 @@ use iceoryx2::prelude::ZeroCopySend;
 pub const IMU_LAYOUT_VERSION: u32 = 1;
 /// Layout revision of [`AttitudeSample`].
 pub const ATTITUDE_LAYOUT_VERSION: u32 = 1;
-/// Layout revision of [`AlignStatus`]. 2 added `publish_ns` and `started_ns`.
-pub const STATUS_LAYOUT_VERSION: u32 = 2;
+/// Layout revision of [`AlignStatus`]. 2 added `publish_ns` and `started_ns`; 3 the pipeline's
+/// load per stage (`queue`, `queue_peak`, `batch`, `batch_peak`).
+pub const STATUS_LAYOUT_VERSION: u32 = 3;
+
+/// Pipeline stages reported in [`AlignStatus`]'s load arrays, in their order.
+pub const PIPELINE_STAGES: [&str; 5] = ["ingest", "mechanisation", "axes", "solve", "publish"];
 
 /// Length of [`AttitudeSample::method`] in bytes.
 pub const METHOD_LEN: usize = 16;
@@ -334,7 +338,7 @@ impl Default for AttitudeSample {
 
 /// Daemon health and counters, published by `alignd` on `P/status` about once per second.
 ///
-/// iceoryx2 type name `"sins_align::AlignStatus"`, 176 bytes, alignment 8. Counters count since
+/// iceoryx2 type name `"sins_align::AlignStatus"`, 256 bytes, alignment 8. Counters count since
 /// the daemon started; latency is IMU `send_ns` → attitude publish on the daemon's clock.
 ///
 /// `publish_ns` tells a reader how old a status is (`monotonic_ns() - publish_ns`, the same
@@ -344,7 +348,7 @@ impl Default for AttitudeSample {
 ///
 /// | offset | size | field                     | type  | unit / meaning                                       |
 /// |-------:|-----:|---------------------------|-------|------------------------------------------------------|
-/// |      0 |    4 | `layout_version`          | `u32` | [`STATUS_LAYOUT_VERSION`] (= 2)                      |
+/// |      0 |    4 | `layout_version`          | `u32` | [`STATUS_LAYOUT_VERSION`] (= 3)                      |
 /// |      4 |    4 | `state`                   | `u32` | [`AlignState`]                                       |
 /// |      8 |    8 | `received`                | `u64` | IMU samples received                                 |
 /// |     16 |    8 | `accepted`                | `u64` | IMU samples accepted                                 |
@@ -367,6 +371,16 @@ impl Default for AttitudeSample {
 /// |    152 |    8 | `latency_count`           | `u64` | latency measurements behind the percentiles          |
 /// |    160 |    8 | `publish_ns`              | `u64` | daemon's `CLOCK_MONOTONIC` at publish, ns            |
 /// |    168 |    8 | `started_ns`              | `u64` | daemon's `CLOCK_MONOTONIC` at start-up, ns           |
+/// |    176 |   20 | `queue`                   | `[u32; 5]` | per stage: messages waiting when it took its latest batch |
+/// |    196 |   20 | `queue_peak`              | `[u32; 5]` | per stage: the most ever waiting                |
+/// |    216 |   20 | `batch`                   | `[u32; 5]` | per stage: messages (axes: epochs) in its latest batch |
+/// |    236 |   20 | `batch_peak`              | `[u32; 5]` | per stage: the largest batch                    |
+///
+/// The load arrays are indexed by stage, in the order of [`PIPELINE_STAGES`]: ingest,
+/// mechanisation, axes, solve, publish. Run to completion per sample (alignd's default), every
+/// batch is 1; with `--parallel-axes` a batch is what waited in `P/imu` at one wake-up, so a
+/// batch (or peak) that grows towards the configured `queue_capacity` means the daemon is
+/// falling behind its input.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("sins_align::AlignStatus")]
 #[repr(C)]
@@ -419,9 +433,17 @@ pub struct AlignStatus {
     /// `CLOCK_MONOTONIC` of the daemon when it started (opened its status publisher), ns: the
     /// same in every status of one daemon run.
     pub started_ns: u64,
+    /// Per stage ([`PIPELINE_STAGES`]): messages waiting for it when it took its latest batch.
+    pub queue: [u32; 5],
+    /// Per stage: the most messages ever waiting for it.
+    pub queue_peak: [u32; 5],
+    /// Per stage: messages (for the axes: epochs) in its latest batch.
+    pub batch: [u32; 5],
+    /// Per stage: its largest batch.
+    pub batch_peak: [u32; 5],
 }
 
-const _: () = assert!(size_of::<AlignStatus>() == 176);
+const _: () = assert!(size_of::<AlignStatus>() == 256);
 const _: () = assert!(align_of::<AlignStatus>() == 8);
 
 impl AlignStatus {
@@ -472,6 +494,10 @@ impl Default for AlignStatus {
             latency_count: 0,
             publish_ns: 0,
             started_ns: 0,
+            queue: [0; 5],
+            queue_peak: [0; 5],
+            batch: [0; 5],
+            batch_peak: [0; 5],
         }
     }
 }
@@ -546,7 +572,11 @@ mod tests {
         for (actual, expected) in u64_fields {
             assert_eq!(actual, expected);
         }
-        assert_eq!(size_of::<AlignStatus>(), 176);
+        assert_eq!(offset_of!(AlignStatus, queue), 176);
+        assert_eq!(offset_of!(AlignStatus, queue_peak), 196);
+        assert_eq!(offset_of!(AlignStatus, batch), 216);
+        assert_eq!(offset_of!(AlignStatus, batch_peak), 236);
+        assert_eq!(size_of::<AlignStatus>(), 256);
         assert_eq!(align_of::<AlignStatus>(), 8);
     }
 

@@ -53,9 +53,9 @@ pub struct ServiceConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct PipelineConfig {
-    /// Messages per queue between two stages (--parallel-axes); a full queue blocks upstream, nothing is dropped.
+    /// Most messages in one batch (--parallel-axes); the rest waits in P/imu for the next batch, nothing is dropped inside alignd.
     pub queue_capacity: usize,
-    /// Run the three per-axis identifications on three worker threads (bit-identical results).
+    /// Run to completion per batch (--parallel-axes): the axes of a backlog on two worker threads, a paced stream inline (bit-identical results).
     pub parallel_axes: bool,
     /// Spin on P/imu instead of sleeping until notified (--busy-poll): lowest latency, one core at 100 %.
     pub busy_poll: bool,

@@ -135,8 +135,16 @@ pub fn serve(settings: &Settings, mut out: impl Inlet) -> anyhow::Result<()> {
         }
         let timeout = next_control.min(next_status).saturating_duration_since(now);
         match imu.recv_timeout(timeout) {
-            Ok(Some(raw)) => forward(&mut ingest, &raw, &mut out)?,
-            Ok(None) => {}
+            Ok(Some(raw)) => {
+                // Everything waiting, in one go: a batch for `--parallel-axes` (which bounds
+                // it), and by default each sample answered as it is taken.
+                forward(&mut ingest, &raw, &mut out)?;
+                while let Some(raw) = imu.try_recv()? {
+                    forward(&mut ingest, &raw, &mut out)?;
+                }
+                out.flush()?;
+            }
+            Ok(None) => out.flush()?,
             Err(e) if e.is_interrupted() => {
                 info!("SIGINT/SIGTERM: draining and shutting down");
                 while let Some(raw) = imu.try_recv()? {
@@ -145,6 +153,7 @@ pub fn serve(settings: &Settings, mut out: impl Inlet) -> anyhow::Result<()> {
                 ingest.end_bursts();
                 log_notices(&mut ingest);
                 out.send(Msg::Status(ingest.counters()))?;
+                out.flush()?;
                 return Ok(());
             }
             Err(e) => return Err(e.into()),

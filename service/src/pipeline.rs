@@ -1,46 +1,52 @@
 //! The daemon's pipeline, in one place.
 //!
 //! ```text
-//!            ┌────────┐  q  ┌───────────────┐  q  ┌──────┐  q  ┌───────┐  q  ┌─────────┐
+//!            ┌────────┐     ┌───────────────┐     ┌──────┐     ┌───────┐     ┌─────────┐
 //!  P/imu ──▶ │ ingest │ ──▶ │ mechanisation │ ──▶ │ axes │ ──▶ │ solve │ ──▶ │ publish │ ──▶ P/attitude
 //!            └────────┘     └───────────────┘     └──────┘     └───────┘     └─────────┘ ──▶ P/status
-//!  P/control ──┘ validate,    b0 epochs         inline, or          C_b^n,     state, NaN
-//!               count, gaps   (Mechanisation)   --parallel-axes:    σ          before the first
-//!                                                ├▶ axis 0 ┐                  estimate, latency,
-//!                                                ├▶ axis 1 ┤ workers,         recording
-//!                                                └▶ axis 2 ┘ one AxisStage each
+//!  P/control ──┘ validate,    b0 epochs         inline, or with         C_b^n,     state, NaN
+//!               count, gaps   (Mechanisation)   --parallel-axes and     σ          before the first
+//!                                                a batch of epochs:                estimate, latency,
+//!                                                ├─ axis 0 (this thread)           recording
+//!                                                ├▶ axis 1 ┐ workers
+//!                                                └▶ axis 2 ┘
 //! ```
 //!
-//! `q` is a bounded crossbeam channel of `queue_capacity` messages (`--parallel-axes` only). A
-//! full queue blocks the stage before it (backpressure), so nothing is dropped inside the
-//! daemon; when the ingest stage itself falls behind, iceoryx2's safe overflow drops the oldest
-//! IMU samples, which the ingest stage counts from the sequence gaps.
-//!
-//! The three method stages ([`Mechanise`], [`InlineAxes`] or the axis workers, [`Solve`]) each
-//! implement one [`Stage::step`]; the ingest stage hands its messages to an [`Inlet`] and the
-//! publish stage is a [`Sink`]. Where they run:
-//! - **by default, run to completion on one thread**: the thread that owns the `P/imu`
-//!   subscriber validates each sample, then its [`Inline`] inlet steps the three method stages
-//!   and the publish step (the `P/attitude` and `P/status` ports live on that thread too). No
-//!   thread hand-off between `P/imu` and `P/attitude`: on a 2-vCPU machine each wake-up of a
-//!   sleeping thread costs tens of µs, the arithmetic a few µs (BENCHMARKS.md), and a
-//!   busy-polling ingest (`--busy-poll`) answers without any futex wake-up;
-//! - **with `--parallel-axes`**: every box is a thread joined by the queues, and the axes stage
-//!   fans each epoch out to three worker threads.
+//! The three method stages ([`Mechanise`], the axes, [`Solve`]) each implement one
+//! [`Stage::step`]; the ingest stage hands its messages to an [`Inlet`] and the publish stage is
+//! a [`Sink`]. Everything runs on the thread that owns the `P/imu` subscriber (the `P/attitude`
+//! and `P/status` ports live there too): no thread hand-off between `P/imu` and `P/attitude`.
+//! On a 2-vCPU machine each wake-up of a sleeping thread costs tens of µs, the arithmetic of a
+//! sample a few µs (BENCHMARKS.md), so a hand-off per sample never pays.
+//! - **by default, run to completion per sample**: the [`Inline`] inlet steps the three
+//!   method stages and the publish step for each message as it is accepted; a busy-polling
+//!   ingest (`--busy-poll`) answers without any futex wake-up;
+//! - **with `--parallel-axes`, run to completion per batch**: the [`Batched`] inlet collects
+//!   what the ingest stage accepted in one wake-up (everything waiting in `P/imu`, up to
+//!   `queue_capacity` messages), then takes the batch through each stage in turn. A batch of
+//!   one epoch (a paced stream) is identified inline, exactly as by default; a batch of several
+//!   (a backlog) is spread over the axes: this thread identifies axis 0 while two workers, each
+//!   lent one axis's [`AxisStage`] with the batch's epochs, identify axes 1 and 2, and hand the
+//!   stage and the snapshots back through lock-free bounded crossbeam channels (a waiting
+//!   thread spins briefly before it parks). One hand-off per batch, not per sample.
 //!
 //! Three kinds of message flow through every stage, in order ([`Msg`]): one per accepted IMU
 //! sample (so every accepted sample gets exactly one attitude answer), restart markers (each
 //! stage resets its part of the method when the marker passes, so all stages restart at the
-//! same sample) and counter snapshots (the publish stage turns each into one `P/status`).
+//! same sample) and counter snapshots (the publish stage turns each into one `P/status`, with
+//! the pipeline's [`Load`]: per stage the latest and the peak batch, so an operator sees a
+//! pipeline falling behind). Nothing is dropped inside the daemon: a batch is bounded, and
+//! while it is processed the samples wait in `P/imu` (whose safe overflow drops the oldest
+//! when even that fills; the ingest stage counts them from the sequence gaps).
 //!
 //! The three method stages run exactly the code of [`Stages::push`](sins_align::Aligner::push)
 //! followed by [`estimate`](sins_align::Aligner::estimate) (mechanisation, then each axis, then
 //! the solver), so the daemon's numbers are bit-identical to the offline tool's on the same
-//! samples, with or without parallel axes (see the tests below).
+//! samples, per sample or per batch, inline or on the workers (see the tests below).
 //!
-//! The stages end in order when the ingest stage ends (SIGINT/SIGTERM): each one drains its
-//! queue, then closes the next (run to completion: everything the ingest stage sent is already
-//! published when it returns), and the sink publishes a final status.
+//! The pipeline ends when the ingest stage ends (SIGINT/SIGTERM): the last batch is processed
+//! (everything the ingest stage accepted is published when it returns), and the sink publishes
+//! a final status.
 
 use std::thread;
 
@@ -129,11 +135,6 @@ pub type Output = Msg<Solved>;
 #[error("the next pipeline stage has ended")]
 pub struct Disconnected;
 
-/// Sends or fails with [`Disconnected`] (blocks while the queue is full: backpressure).
-pub fn send<T>(out: &Sender<T>, msg: T) -> Result<(), Disconnected> {
-    out.send(msg).map_err(|_| Disconnected)
-}
-
 /// The method, buildable again for every restart.
 #[derive(Debug, Clone)]
 pub struct Method {
@@ -152,32 +153,28 @@ impl Method {
 pub struct Settings {
     /// The method.
     pub method: Method,
-    /// Per-axis identification on three worker threads.
+    /// Run to completion per batch, a backlog's axes spread over two workers.
     pub parallel_axes: bool,
-    /// Capacity of each queue, messages (at least 1).
+    /// Most messages in one batch (at least 1).
     pub queue_capacity: usize,
 }
 
-/// Where the ingest stage puts what it accepts, in order.
-///
-/// With `--parallel-axes` the bounded queue to the mechanisation thread; by default an
-/// [`Inline`] runner that steps the method stages and the publish step to completion on the
-/// caller's thread (the thread that owns the IMU subscriber).
+/// Where the ingest stage puts what it accepts, in order: an [`Inline`] runner (by default) or
+/// a [`Batched`] one (`--parallel-axes`), both on the caller's thread.
 pub trait Inlet {
-    /// Passes one message on (a queue blocks while full: backpressure); [`Disconnected`] once
-    /// the pipeline behind it has ended.
+    /// Passes one message on; [`Disconnected`] once the pipeline behind it has ended.
     fn send(&mut self, msg: Input) -> Result<(), Disconnected>;
-}
-
-impl Inlet for Sender<Input> {
-    fn send(&mut self, msg: Input) -> Result<(), Disconnected> {
-        send(self, msg)
-    }
+    /// The ingest stage has taken everything waiting: process what was sent.
+    fn flush(&mut self) -> Result<(), Disconnected>;
 }
 
 impl<I: Inlet + ?Sized> Inlet for &mut I {
     fn send(&mut self, msg: Input) -> Result<(), Disconnected> {
         (**self).send(msg)
+    }
+
+    fn flush(&mut self) -> Result<(), Disconnected> {
+        (**self).flush()
     }
 }
 
@@ -185,71 +182,92 @@ impl<I: Inlet + ?Sized> Inlet for &mut I {
 pub trait Sink {
     /// Handles one output; an error ends the pipeline.
     fn put(&mut self, msg: Output) -> anyhow::Result<()>;
+    /// The pipeline's load, given before each [`Msg::Status`].
+    fn load(&mut self, load: &Load);
     /// After the last output (not after a failed [`put`](Sink::put)).
     fn finish(self) -> anyhow::Result<()>;
+}
+
+/// The stages, in the order of [`Load::stages`].
+pub const STAGES: [&str; 5] = ["ingest", "mechanisation", "axes", "solve", "publish"];
+
+/// How much one stage took at a time.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StageLoad {
+    /// Messages waiting for the stage when it took its latest batch.
+    pub queue: u32,
+    /// The most messages ever waiting.
+    pub queue_peak: u32,
+    /// Messages (for the axes: epochs) in its latest batch.
+    pub batch: u32,
+    /// The largest batch.
+    pub batch_peak: u32,
+}
+
+impl StageLoad {
+    fn took(&mut self, queue: usize, batch: usize) {
+        let (queue, batch) = (saturate(queue), saturate(batch));
+        self.queue = queue;
+        self.queue_peak = self.queue_peak.max(queue);
+        self.batch = batch;
+        self.batch_peak = self.batch_peak.max(batch);
+    }
+}
+
+fn saturate(n: usize) -> u32 {
+    u32::try_from(n).unwrap_or(u32::MAX)
+}
+
+/// The pipeline's load per stage ([`STAGES`]): with run to completion per sample every batch
+/// is one message; a batch (and the queue behind the ingest stage) that grows means the
+/// pipeline is falling behind its input.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Load {
+    /// Per stage, in the order of [`STAGES`].
+    pub stages: [StageLoad; 5],
 }
 
 /// Runs the pipeline until `source` returns and everything it sent has left the sink.
 ///
 /// `open_sink` is called on the thread that then feeds the sink, since the IPC ports are
-/// `!Send`. Without `parallel_axes` one thread (`alignd-ingest`) opens the sink, then runs
-/// `source` with an [`Inline`] inlet: validation, the method stages and publishing run to
-/// completion there, sample by sample. With it `source` and the sink each have their own
-/// thread, as does every method stage, joined by bounded queues. Returns the first stage failure
-/// that is not just a consequence of another stage ending; the others are logged.
+/// `!Send`. One thread (`alignd-ingest`) opens the sink, then runs `source` with an [`Inline`]
+/// inlet or, with `parallel_axes`, a [`Batched`] one with two axis workers beside it
+/// (`alignd-axis1`, `alignd-axis2`). Returns the first failure that is not just a consequence
+/// of another stage ending; the others are logged.
 pub fn run<Src, Open, K>(settings: &Settings, source: Src, open_sink: Open) -> anyhow::Result<()>
 where
     Src: FnOnce(&mut dyn Inlet) -> anyhow::Result<()> + Send,
     Open: FnOnce() -> anyhow::Result<K> + Send,
     K: Sink,
 {
-    let capacity = settings.queue_capacity.max(1);
     let method = &settings.method;
-    let results = if settings.parallel_axes {
-        let (input_tx, input_rx) = bounded::<Input>(capacity);
-        let (mech_tx, mech_rx) = bounded::<Msg<Mechanised>>(capacity);
-        let (axes_tx, axes_rx) = bounded::<Msg<Identified>>(capacity);
-        let (solved_tx, solved_rx) = bounded::<Output>(capacity);
-        thread::scope(|scope| {
-            join_stages(vec![
-                spawn_stage(scope, "ingest", move || {
-                    let mut input_tx = input_tx;
-                    source(&mut input_tx)
-                }),
-                spawn_stage(scope, "mechanisation", move || {
-                    pump(Mechanise::new(method)?, input_rx, mech_tx)
-                }),
-                spawn_stage(scope, "axes", move || {
-                    identify(method, capacity, mech_rx, axes_tx)
-                }),
-                spawn_stage(scope, "solve", move || {
-                    pump(Solve::new(method)?, axes_rx, solved_tx)
-                }),
-                spawn_stage(scope, "publish", move || {
-                    let mut sink = open_sink()?;
-                    for msg in solved_rx {
-                        sink.put(msg)?;
-                    }
-                    sink.finish()
-                }),
-            ])
-        })
-    } else {
-        thread::scope(|scope| {
-            let spawned = thread::Builder::new()
-                .name("alignd-ingest".to_owned())
-                .spawn_scoped(scope, move || run_inline(method, source, open_sink));
-            match spawned {
-                Ok(handle) => handle.join().unwrap_or_else(|_| {
-                    vec![("ingest", Err(anyhow::anyhow!("the ingest thread panicked")))]
-                }),
-                Err(e) => vec![(
-                    "spawn",
-                    Err(anyhow::anyhow!("cannot start a pipeline thread: {e}")),
-                )],
+    let capacity = settings.queue_capacity.max(1);
+    let parallel = settings.parallel_axes;
+    let results = thread::scope(|scope| {
+        let workers = if parallel {
+            match AxisWorkers::spawn(scope) {
+                Ok(workers) => Some(workers),
+                Err(e) => return vec![("spawn", Err(e))],
             }
-        })
-    };
+        } else {
+            None
+        };
+        let spawned = thread::Builder::new()
+            .name("alignd-ingest".to_owned())
+            .spawn_scoped(scope, move || match workers {
+                Some(workers) => run_batched(method, capacity, workers, source, open_sink),
+                None => run_inline(method, source, open_sink),
+            });
+        match spawned {
+            Ok(handle) => handle.join().unwrap_or_else(|_| {
+                vec![("ingest", Err(anyhow::anyhow!("the ingest thread panicked")))]
+            }),
+            Err(e) => vec![(
+                "spawn",
+                Err(anyhow::anyhow!("cannot start a pipeline thread: {e}")),
+            )],
+        }
+    });
     let mut first = None;
     for (stage, result) in results {
         match result {
@@ -262,13 +280,12 @@ where
     first.map_or(Ok(()), Err)
 }
 
+/// Each part's result by stage name, the failure that ended it first.
+type Results = Vec<(&'static str, anyhow::Result<()>)>;
+
 /// The default pipeline on the calling thread: opens the sink, then feeds `source`'s messages
-/// through [`Inline`]. Each part's result by stage name, the failure that ended it first.
-fn run_inline<Src, Open, K>(
-    method: &Method,
-    source: Src,
-    open_sink: Open,
-) -> Vec<(&'static str, anyhow::Result<()>)>
+/// through [`Inline`].
+fn run_inline<Src, Open, K>(method: &Method, source: Src, open_sink: Open) -> Results
 where
     Src: FnOnce(&mut dyn Inlet) -> anyhow::Result<()>,
     Open: FnOnce() -> anyhow::Result<K>,
@@ -284,6 +301,42 @@ where
     };
     let source_result = source(&mut inline);
     let Inline { sink, failure, .. } = inline;
+    finish(sink, failure, source_result)
+}
+
+/// `--parallel-axes` on the calling thread: opens the sink, then feeds `source`'s messages
+/// through [`Batched`], whose last batch is processed when `source` returns.
+fn run_batched<Src, Open, K>(
+    method: &Method,
+    capacity: usize,
+    workers: AxisWorkers,
+    source: Src,
+    open_sink: Open,
+) -> Results
+where
+    Src: FnOnce(&mut dyn Inlet) -> anyhow::Result<()>,
+    Open: FnOnce() -> anyhow::Result<K>,
+    K: Sink,
+{
+    let sink = match open_sink() {
+        Ok(sink) => sink,
+        Err(e) => return vec![("publish", Err(e))],
+    };
+    let mut batched = match Batched::new(method, capacity, workers, sink) {
+        Ok(batched) => batched,
+        Err(e) => return vec![("alignment", Err(e))],
+    };
+    let source_result = source(&mut batched).and_then(|()| Ok(batched.flush()?));
+    let Batched { sink, failure, .. } = batched;
+    finish(sink, failure, source_result)
+}
+
+/// The results of a run that ended with `failure` (if any) in the method stages or the sink.
+fn finish<K: Sink>(
+    sink: K,
+    failure: Option<(&'static str, anyhow::Error)>,
+    source_result: anyhow::Result<()>,
+) -> Results {
     let mut results = Vec::with_capacity(3);
     let finish = match failure {
         Some((stage, e)) => {
@@ -306,6 +359,7 @@ where
 pub struct Inline<K> {
     stages: Box<InlineStages>,
     sink: K,
+    load: Load,
     /// The stage (`alignment` or `publish`) that failed and its error; every later
     /// [`send`](Inlet::send) is [`Disconnected`].
     failure: Option<(&'static str, anyhow::Error)>,
@@ -325,9 +379,14 @@ impl<K: Sink> Inline<K> {
             axes: InlineAxes::new(method)?,
             solve: Solve::new(method)?,
         };
+        let mut load = Load::default();
+        for stage in &mut load.stages {
+            stage.took(1, 1);
+        }
         Ok(Inline {
             stages: Box::new(stages),
             sink,
+            load,
             failure: None,
         })
     }
@@ -343,11 +402,16 @@ impl<K: Sink> Inlet for Inline<K> {
             axes,
             solve,
         } = &mut *self.stages;
-        let sink = &mut self.sink;
+        let (sink, load) = (&mut self.sink, &self.load);
         let mut sink_failed = false;
         let stepped = mechanise.step(msg, &mut |m| {
             axes.step(m, &mut |i| {
-                solve.step(i, &mut |o| sink.put(o).inspect_err(|_| sink_failed = true))
+                solve.step(i, &mut |o| {
+                    if matches!(o, Msg::Status(_)) {
+                        sink.load(load);
+                    }
+                    sink.put(o).inspect_err(|_| sink_failed = true)
+                })
             })
         });
         match stepped {
@@ -359,40 +423,247 @@ impl<K: Sink> Inlet for Inline<K> {
             }
         }
     }
+
+    fn flush(&mut self) -> Result<(), Disconnected> {
+        match self.failure {
+            Some(_) => Err(Disconnected),
+            None => Ok(()),
+        }
+    }
 }
 
-type StageHandle<'scope> = thread::ScopedJoinHandle<'scope, anyhow::Result<()>>;
-type Spawned<'scope> = std::io::Result<(&'static str, StageHandle<'scope>)>;
-
-/// Starts one stage on a named thread (`alignd-<name>`, shown in the logs).
-fn spawn_stage<'scope>(
-    scope: &'scope thread::Scope<'scope, '_>,
-    name: &'static str,
-    stage: impl FnOnce() -> anyhow::Result<()> + Send + 'scope,
-) -> Spawned<'scope> {
-    thread::Builder::new()
-        .name(format!("alignd-{name}"))
-        .spawn_scoped(scope, stage)
-        .map(|handle| (name, handle))
+/// The `--parallel-axes` inlet: collects what the ingest stage accepted in one wake-up (at
+/// most `capacity` messages), then takes the batch through mechanisation, the axes (inline
+/// for one epoch, axes 1 and 2 on the workers for more), the solve and the sink, on the
+/// caller's thread.
+pub struct Batched<K> {
+    mechanise: Mechanise,
+    axes: BatchAxes,
+    solve: Solve,
+    sink: K,
+    capacity: usize,
+    pending: Vec<Input>,
+    load: Load,
+    /// As [`Inline::failure`].
+    failure: Option<(&'static str, anyhow::Error)>,
 }
 
-/// Waits for every stage thread; each stage's result by name.
-fn join_stages(spawned: Vec<Spawned<'_>>) -> Vec<(&'static str, anyhow::Result<()>)> {
-    spawned
-        .into_iter()
-        .map(|spawned| match spawned {
-            Ok((name, handle)) => (
-                name,
-                handle
-                    .join()
-                    .unwrap_or_else(|_| Err(anyhow::anyhow!("the {name} thread panicked"))),
-            ),
-            Err(e) => (
-                "spawn",
-                Err(anyhow::anyhow!("cannot start a pipeline thread: {e}")),
-            ),
+impl<K: Sink> Batched<K> {
+    fn new(
+        method: &Method,
+        capacity: usize,
+        workers: AxisWorkers,
+        sink: K,
+    ) -> anyhow::Result<Batched<K>> {
+        Ok(Batched {
+            mechanise: Mechanise::new(method)?,
+            axes: BatchAxes {
+                method: method.clone(),
+                axes: method.build()?.axes,
+                workers,
+            },
+            solve: Solve::new(method)?,
+            sink,
+            capacity,
+            pending: Vec::with_capacity(capacity),
+            load: Load::default(),
+            failure: None,
         })
-        .collect()
+    }
+
+    /// The pending batch through every stage; the failing stage's name on error.
+    fn process(&mut self) -> Result<(), (&'static str, anyhow::Error)> {
+        let batch = std::mem::take(&mut self.pending);
+        let n = batch.len();
+        let [ingest, mechanisation, ..] = &mut self.load.stages;
+        ingest.took(n, n);
+        mechanisation.took(n, n);
+        let alignment = |e| ("alignment", e);
+        let mut mechanised = Vec::with_capacity(n);
+        for msg in batch {
+            self.mechanise
+                .step(msg, &mut |m| {
+                    mechanised.push(m);
+                    Ok(())
+                })
+                .map_err(alignment)?;
+        }
+        let identified = self
+            .axes
+            .identify(mechanised, &mut self.load.stages[2])
+            .map_err(alignment)?;
+        let [.., solve, publish] = &mut self.load.stages;
+        solve.took(identified.len(), identified.len());
+        publish.took(identified.len(), identified.len());
+        for msg in identified {
+            let mut solved = None;
+            self.solve
+                .step(msg, &mut |o| {
+                    solved = Some(o);
+                    Ok(())
+                })
+                .map_err(alignment)?;
+            if let Some(o) = solved {
+                if matches!(o, Msg::Status(_)) {
+                    self.sink.load(&self.load);
+                }
+                self.sink.put(o).map_err(|e| ("publish", e))?;
+            }
+        }
+        self.pending = Vec::with_capacity(self.capacity);
+        Ok(())
+    }
+}
+
+impl<K: Sink> Inlet for Batched<K> {
+    fn send(&mut self, msg: Input) -> Result<(), Disconnected> {
+        if self.failure.is_some() {
+            return Err(Disconnected);
+        }
+        self.pending.push(msg);
+        if self.pending.len() >= self.capacity {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), Disconnected> {
+        if self.failure.is_some() {
+            return Err(Disconnected);
+        }
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        self.process().map_err(|failure| {
+            self.failure = Some(failure);
+            Disconnected
+        })
+    }
+}
+
+/// One axis's identification lent to a worker with a batch of epochs, and what comes back.
+type AxisJob = (AxisStage, Vec<Epoch>);
+type AxisDone = (AxisStage, Vec<Option<AxisSnapshot>>);
+
+/// The two workers that identify axes 1 and 2 of a batch.
+struct AxisWorkers {
+    jobs: [Sender<AxisJob>; 2],
+    done: [Receiver<AxisDone>; 2],
+}
+
+impl AxisWorkers {
+    /// Starts the workers (`alignd-axis1`, `alignd-axis2`); they end when this is dropped.
+    fn spawn<'scope>(scope: &'scope thread::Scope<'scope, '_>) -> anyhow::Result<AxisWorkers> {
+        let mut jobs = Vec::with_capacity(2);
+        let mut done = Vec::with_capacity(2);
+        for axis in 1..=2 {
+            let (job_tx, job_rx) = bounded::<AxisJob>(1);
+            let (done_tx, done_rx) = bounded::<AxisDone>(1);
+            thread::Builder::new()
+                .name(format!("alignd-axis{axis}"))
+                .spawn_scoped(scope, move || {
+                    for (mut stage, epochs) in job_rx {
+                        let snapshots = epochs.iter().map(|e| stage.update(e)).collect();
+                        if done_tx.send((stage, snapshots)).is_err() {
+                            return;
+                        }
+                    }
+                })
+                .map_err(|e| anyhow::anyhow!("cannot start an axis worker: {e}"))?;
+            jobs.push(job_tx);
+            done.push(done_rx);
+        }
+        let (Ok(jobs), Ok(done)) = (jobs.try_into(), done.try_into()) else {
+            unreachable!("two workers were started")
+        };
+        Ok(AxisWorkers { jobs, done })
+    }
+}
+
+/// The axes stage of [`Batched`].
+struct BatchAxes {
+    method: Method,
+    axes: Option<[AxisStage; 3]>,
+    workers: AxisWorkers,
+}
+
+impl BatchAxes {
+    /// One batch, in order; the samples between two markers are identified together.
+    fn identify(
+        &mut self,
+        batch: Vec<Msg<Mechanised>>,
+        load: &mut StageLoad,
+    ) -> anyhow::Result<Vec<Msg<Identified>>> {
+        let mut out = Vec::with_capacity(batch.len());
+        let mut run = Vec::with_capacity(batch.len());
+        let epochs = batch
+            .iter()
+            .filter(|m| matches!(m, Msg::Sample(Mechanised { epoch: Some(_), .. })))
+            .count();
+        load.took(epochs, epochs);
+        for msg in batch {
+            match msg {
+                Msg::Sample(m) => run.push(m),
+                Msg::Restart(cause) => {
+                    self.run(&mut run, &mut out)?;
+                    self.axes = self.method.build()?.axes;
+                    out.push(Msg::Restart(cause));
+                }
+                Msg::Status(counters) => {
+                    self.run(&mut run, &mut out)?;
+                    out.push(Msg::Status(counters));
+                }
+            }
+        }
+        self.run(&mut run, &mut out)?;
+        Ok(out)
+    }
+
+    /// The samples of `run` (no marker between them), drained into `out`.
+    fn run(
+        &mut self,
+        run: &mut Vec<Mechanised>,
+        out: &mut Vec<Msg<Identified>>,
+    ) -> anyhow::Result<()> {
+        let epochs: Vec<Epoch> = run.iter().filter_map(|m| m.epoch).collect();
+        let snapshots = match self.axes.take() {
+            Some(axes) if epochs.len() > 1 => {
+                let [mut a0, a1, a2] = axes;
+                let w = &self.workers;
+                w.jobs[0]
+                    .send((a1, epochs.clone()))
+                    .map_err(|_| Disconnected)?;
+                w.jobs[1]
+                    .send((a2, epochs.clone()))
+                    .map_err(|_| Disconnected)?;
+                let s0: Vec<_> = epochs.iter().map(|e| a0.update(e)).collect();
+                let (a1, s1) = w.done[0].recv().map_err(|_| Disconnected)?;
+                let (a2, s2) = w.done[1].recv().map_err(|_| Disconnected)?;
+                self.axes = Some([a0, a1, a2]);
+                (0..epochs.len())
+                    .map(|k| lockstep([s0[k], s1[k], s2[k]]))
+                    .collect()
+            }
+            Some(mut a) => {
+                let snaps = epochs
+                    .iter()
+                    .map(|e| lockstep([a[0].update(e), a[1].update(e), a[2].update(e)]))
+                    .collect();
+                self.axes = Some(a);
+                snaps
+            }
+            None => vec![None; epochs.len()],
+        };
+        let mut snapshots = snapshots.into_iter();
+        for m in run.drain(..) {
+            let axes = match m.epoch {
+                Some(_) => snapshots.next().flatten(),
+                None => None,
+            };
+            out.push(Msg::Sample(identified(m, axes)));
+        }
+        Ok(())
+    }
 }
 
 /// One method stage: turns each incoming message into the next stage's messages, in order.
@@ -407,18 +678,6 @@ trait Stage {
         msg: Msg<Self::In>,
         emit: &mut dyn FnMut(Msg<Self::Out>) -> anyhow::Result<()>,
     ) -> anyhow::Result<()>;
-}
-
-/// A stage on its own thread: from its input queue to its output queue until the input closes.
-fn pump<S: Stage>(
-    mut stage: S,
-    input: Receiver<Msg<S::In>>,
-    out: Sender<Msg<S::Out>>,
-) -> anyhow::Result<()> {
-    for msg in input {
-        stage.step(msg, &mut |m| Ok(send(&out, m)?))?;
-    }
-    Ok(())
 }
 
 /// Mechanisation stage: IMU samples → b0 epochs, watched by the plausibility monitor.
@@ -494,20 +753,6 @@ impl Stage for Mechanise {
     }
 }
 
-/// Per-axis identification stage with `--parallel-axes`: fanned out to three workers that each
-/// own one [`AxisStage`]. Methods without axes pass through inline.
-fn identify(
-    method: &Method,
-    capacity: usize,
-    input: Receiver<Msg<Mechanised>>,
-    out: Sender<Msg<Identified>>,
-) -> anyhow::Result<()> {
-    match method.build()?.axes {
-        Some(axes) => identify_parallel(axes, capacity, input, out),
-        None => pump(InlineAxes::new(method)?, input, out),
-    }
-}
-
 /// Per-axis identification stage, the three axes one after the other on this thread.
 struct InlineAxes {
     method: Method,
@@ -549,90 +794,6 @@ impl Stage for InlineAxes {
             Msg::Status(counters) => Msg::Status(counters),
         };
         emit(msg)
-    }
-}
-
-/// A job for one axis worker.
-enum AxisJob {
-    /// Update with this epoch and send the snapshot back.
-    Update(Epoch),
-    /// Start over with a fresh stage.
-    Reset,
-}
-
-fn identify_parallel(
-    axes: [AxisStage; 3],
-    capacity: usize,
-    input: Receiver<Msg<Mechanised>>,
-    out: Sender<Msg<Identified>>,
-) -> anyhow::Result<()> {
-    thread::scope(|scope| {
-        let mut jobs = Vec::with_capacity(3);
-        let mut results = Vec::with_capacity(3);
-        let mut workers = Vec::with_capacity(3);
-        for (i, stage) in axes.into_iter().enumerate() {
-            let (job_tx, job_rx) = bounded::<AxisJob>(capacity);
-            let (snap_tx, snap_rx) = bounded::<Option<AxisSnapshot>>(capacity);
-            let worker = thread::Builder::new()
-                .name(format!("alignd-axis{i}"))
-                .spawn_scoped(scope, move || axis_worker(stage, job_rx, snap_tx))?;
-            jobs.push(job_tx);
-            results.push(snap_rx);
-            workers.push(worker);
-        }
-        let fan_out = (|| -> anyhow::Result<()> {
-            for msg in input {
-                let msg = match msg {
-                    Msg::Sample(m) => {
-                        let snapshots = match m.epoch {
-                            Some(epoch) => {
-                                for job in &jobs {
-                                    send(job, AxisJob::Update(epoch))?;
-                                }
-                                let mut snaps = [None; 3];
-                                for (slot, result) in snaps.iter_mut().zip(&results) {
-                                    *slot = result.recv().map_err(|_| Disconnected)?;
-                                }
-                                lockstep(snaps)
-                            }
-                            None => None,
-                        };
-                        Msg::Sample(identified(m, snapshots))
-                    }
-                    Msg::Restart(cause) => {
-                        for job in &jobs {
-                            send(job, AxisJob::Reset)?;
-                        }
-                        Msg::Restart(cause)
-                    }
-                    Msg::Status(counters) => Msg::Status(counters),
-                };
-                send(&out, msg)?;
-            }
-            Ok(())
-        })();
-        drop(jobs);
-        for worker in workers {
-            if worker.join().is_err() {
-                anyhow::bail!("an axis worker panicked");
-            }
-        }
-        fan_out
-    })
-}
-
-/// Owns one axis's identification for the whole run.
-fn axis_worker(pristine: AxisStage, jobs: Receiver<AxisJob>, out: Sender<Option<AxisSnapshot>>) {
-    let mut stage = pristine.clone();
-    for job in jobs {
-        match job {
-            AxisJob::Update(epoch) => {
-                if out.send(stage.update(&epoch)).is_err() {
-                    return;
-                }
-            }
-            AxisJob::Reset => stage = pristine.clone(),
-        }
     }
 }
 
@@ -774,6 +935,8 @@ mod tests {
             Ok(())
         }
 
+        fn load(&mut self, _: &Load) {}
+
         fn finish(self) -> anyhow::Result<()> {
             Ok(())
         }
@@ -886,6 +1049,8 @@ mod tests {
             Ok(())
         }
 
+        fn load(&mut self, _: &Load) {}
+
         fn finish(self) -> anyhow::Result<()> {
             panic!("a failed sink is not finished")
         }
@@ -919,6 +1084,66 @@ mod tests {
                 "publish stage: disk full",
                 "parallel_axes={parallel_axes}"
             );
+        }
+    }
+
+    /// A sink that keeps the load given with the last status.
+    struct LastLoad<'a>(&'a mut Option<Load>);
+
+    impl Sink for LastLoad<'_> {
+        fn put(&mut self, _: Output) -> anyhow::Result<()> {
+            Ok(())
+        }
+
+        fn load(&mut self, load: &Load) {
+            *self.0 = Some(*load);
+        }
+
+        fn finish(self) -> anyhow::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_load_shows_a_backlog_taken_in_bounded_batches() {
+        let input = samples(3.0);
+        for (parallel_axes, flush_every) in [(false, 1), (true, 1), (true, 100)] {
+            let settings = Settings {
+                method: method("pkf", 1),
+                parallel_axes,
+                queue_capacity: 64,
+            };
+            let mut load = None;
+            run(
+                &settings,
+                |tx| {
+                    for (k, (id, sample)) in input.iter().enumerate() {
+                        tx.send(Msg::Sample(Accepted {
+                            id: *id,
+                            sample: *sample,
+                        }))?;
+                        if (k + 1) % flush_every == 0 {
+                            tx.flush()?;
+                        }
+                    }
+                    tx.send(Msg::Status(Counters::default()))?;
+                    Ok(())
+                },
+                || Ok(LastLoad(&mut load)),
+            )
+            .unwrap();
+            let load = load.expect("a status was published");
+            let peaks = load.stages.map(|s| s.batch_peak);
+            let ingest = peaks[0];
+            // A paced stream (a flush per sample) is taken one sample at a time; a backlog
+            // of 100 in batches bounded by the capacity.
+            let want = if flush_every == 1 { 1 } else { 64 };
+            assert_eq!(
+                ingest, want,
+                "parallel_axes={parallel_axes} every {flush_every}"
+            );
+            assert!(peaks[2] <= peaks[0] && peaks[2] > 0, "{peaks:?}");
+            assert!(load.stages.iter().all(|s| s.queue_peak >= s.batch_peak));
         }
     }
 }

@@ -25,7 +25,7 @@ use sins_align_client::{
 use tracing::{error, info, warn};
 
 use crate::convert::{self, library_state, wire_state};
-use crate::pipeline::{Msg, Output, Sink, Solved};
+use crate::pipeline::{Load, Msg, Output, Sink, Solved};
 use sins_align::input::{Counters, Reject, RestartCause};
 
 /// Builds the attitude answers; the state comes from the library's [`Lifecycle`], as the
@@ -129,8 +129,8 @@ impl Stats {
         }
     }
 
-    /// The status message for these counters.
-    pub fn status(&self, ingest: &Counters, answerer: &Answerer) -> AlignStatus {
+    /// The status message for these counters and this pipeline load.
+    pub fn status(&self, ingest: &Counters, answerer: &Answerer, load: &Load) -> AlignStatus {
         let h = &self.latency;
         let quantile = |q: f64| {
             if h.is_empty() {
@@ -160,6 +160,10 @@ impl Stats {
             latency_p99_ns: quantile(0.99),
             latency_max_ns: if h.is_empty() { 0 } else { h.max() },
             latency_count: h.len(),
+            queue: load.stages.map(|s| s.queue),
+            queue_peak: load.stages.map(|s| s.queue_peak),
+            batch: load.stages.map(|s| s.batch),
+            batch_peak: load.stages.map(|s| s.batch_peak),
             ..AlignStatus::default()
         }
     }
@@ -251,6 +255,7 @@ pub struct Publish {
     answerer: Answerer,
     stats: Stats,
     counters: Counters,
+    load: Load,
     send_failing: bool,
     /// The ports' node; dropped after them.
     _node: iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
@@ -297,6 +302,7 @@ impl Publish {
             answerer: Answerer::new(&settings.method, settings.policy)?,
             stats: Stats::new()?,
             counters: Counters::default(),
+            load: Load::default(),
             send_failing: false,
             _node: node,
         })
@@ -361,7 +367,9 @@ impl Sink for Publish {
             }
             Msg::Status(c) => {
                 self.counters = c;
-                let status = self.stats.status(&self.counters, &self.answerer);
+                let status = self
+                    .stats
+                    .status(&self.counters, &self.answerer, &self.load);
                 if let Err(e) = self.status.publish(status) {
                     warn!("status not published: {}", with_causes(&e));
                 }
@@ -370,8 +378,14 @@ impl Sink for Publish {
         Ok(())
     }
 
+    fn load(&mut self, load: &Load) {
+        self.load = *load;
+    }
+
     fn finish(self) -> anyhow::Result<()> {
-        let last = self.stats.status(&self.counters, &self.answerer);
+        let last = self
+            .stats
+            .status(&self.counters, &self.answerer, &self.load);
         self.status
             .publish(last)
             .context("publishing the final status")?;
@@ -511,7 +525,7 @@ mod tests {
         stats.record_latency(9_000, 5_000); // clocks disagree
         stats.published = 100;
         let a = Answerer::new("pkf", AlignedPolicy::default()).unwrap();
-        let status = stats.status(&Counters::default(), &a);
+        let status = stats.status(&Counters::default(), &a, &Load::default());
         assert_eq!(status.latency_count, 100);
         assert_eq!(status.published, 100);
         let near = |got: u64, want: u64| got.abs_diff(want) <= want / 500;
@@ -530,7 +544,9 @@ mod tests {
             "{}",
             status.latency_max_ns
         );
-        let empty = Stats::new().unwrap().status(&Counters::default(), &a);
+        let empty = Stats::new()
+            .unwrap()
+            .status(&Counters::default(), &a, &Load::default());
         assert_eq!((empty.latency_p50_ns, empty.latency_count), (0, 0));
     }
 

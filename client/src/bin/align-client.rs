@@ -10,7 +10,7 @@ use sins_align_client::services::{control_service, imu_service, Topic};
 use sins_align_client::{
     monotonic_ns, parse_prefix, request_restart, AlignState, AlignStatus, AttitudeSample,
     AttitudeSubscriber, Mismatch, StatusSubscriber, Subscriber, WaitMode, ATTITUDE_LAYOUT_VERSION,
-    DEFAULT_PREFIX, STATUS_LAYOUT_VERSION,
+    DEFAULT_PREFIX, PIPELINE_STAGES, STATUS_LAYOUT_VERSION,
 };
 
 /// Client of the sins-align alignment daemon (alignd) over iceoryx2.
@@ -355,7 +355,21 @@ fn status_line(status: &AlignStatus, age_ns: Option<u64>) -> String {
         us(status.latency_max_ns),
         status.latency_count,
         status.uptime_ns() as f64 / 1e9,
-    )
+    ) + &load_words(status)
+}
+
+/// The pipeline's load, one word per stage: ` load_<stage>=queue/peak,batch/peak`.
+fn load_words(status: &AlignStatus) -> String {
+    PIPELINE_STAGES
+        .iter()
+        .enumerate()
+        .map(|(k, stage)| {
+            format!(
+                " load_{stage}={}/{},{}/{}",
+                status.queue[k], status.queue_peak[k], status.batch[k], status.batch_peak[k]
+            )
+        })
+        .collect()
 }
 
 fn is_broken_pipe(error: &anyhow::Error) -> bool {
