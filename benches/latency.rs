@@ -88,14 +88,20 @@ fn main() -> anyhow::Result<()> {
                 paced: pace,
                 spin: wait == Wait::BusyPoll,
             };
+            let mode = format!("{}-{}", wait.name(), if pace { "paced" } else { "unpaced" });
             let (alignd, floor) = match wait {
                 Wait::Event => {
+                    // alignd by default, alignd --parallel-axes and the floor in turns.
                     let mut targets = [
                         Target::start(&bins, Kind::Alignd, wait)?,
+                        Target::start(&bins, Kind::AligndParallelAxes, wait)?,
                         Target::start(&bins, Kind::Floor, wait)?,
                     ];
                     let mut hists = run.measure(&mut targets)?;
                     let floor = hists.pop();
+                    let parallel = hists.pop();
+                    let parallel_mode = format!("{mode}-parallel-axes");
+                    results.push(report(&parallel_mode, n, parallel.as_ref(), floor.as_ref()));
                     (hists.pop(), floor)
                 }
                 Wait::BusyPoll => {
@@ -112,7 +118,6 @@ fn main() -> anyhow::Result<()> {
                     (alignd, floor)
                 }
             };
-            let mode = format!("{}-{}", wait.name(), if pace { "paced" } else { "unpaced" });
             results.push(report(&mode, n, alignd.as_ref(), floor.as_ref()));
         }
     }
@@ -200,6 +205,8 @@ impl Wait {
 enum Kind {
     /// `alignd run` with the default method.
     Alignd,
+    /// The same with `--parallel-axes`.
+    AligndParallelAxes,
     /// `align-echo`: no alignment work.
     Floor,
 }
@@ -217,6 +224,7 @@ impl Target {
     fn start(bins: &Bins, kind: Kind, wait: Wait) -> anyhow::Result<Target> {
         let tag = match kind {
             Kind::Alignd => "alignd",
+            Kind::AligndParallelAxes => "alignd-parallel",
             Kind::Floor => "floor",
         };
         let prefix = format!("bench-latency-{}-{tag}", std::process::id());
@@ -224,7 +232,7 @@ impl Target {
         let imu = ImuPublisher::open_with_node(&node, &prefix)?;
         let attitude = AttitudeSubscriber::open_with_node(&node, &prefix, wait.mode())?;
         let binary = match kind {
-            Kind::Alignd => &bins.alignd,
+            Kind::Alignd | Kind::AligndParallelAxes => &bins.alignd,
             Kind::Floor => &bins.echo,
         };
         let mut command = if wait == Wait::BusyPoll {
@@ -234,8 +242,11 @@ impl Target {
         } else {
             Command::new(binary)
         };
-        if kind == Kind::Alignd {
+        if kind != Kind::Floor {
             command.args(["run", "--latitude", "34"]);
+        }
+        if kind == Kind::AligndParallelAxes {
+            command.arg("--parallel-axes");
         }
         command.args(["--service-prefix", &prefix]);
         if wait == Wait::BusyPoll {
@@ -252,7 +263,7 @@ impl Target {
         // alignd logs `alignd ready` (ingest) and `publishing` (publish) once its ports are
         // open; align-echo one `align-echo ready` line. The thread then keeps draining.
         let needed: &[&str] = match kind {
-            Kind::Alignd => &["alignd ready", "publishing"],
+            Kind::Alignd | Kind::AligndParallelAxes => &["alignd ready", "publishing"],
             Kind::Floor => &["align-echo ready"],
         };
         let (ready_tx, ready_rx) = mpsc::channel();

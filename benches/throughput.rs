@@ -84,10 +84,10 @@ fn main() -> anyhow::Result<()> {
                 bail!("{name}: the worker-thread estimate differs from the one-thread one");
             }
             println!(
-                "{name:>5}  pipeline with parallel axes (6 threads): {:>6.2} M samples/s",
+                "{name:>5}  pipeline with parallel axes (3 threads): {:>6.2} M samples/s",
                 four / 1e6
             );
-            offline.push(json!({"method": name, "threads": 6, "pipeline": "parallel_axes", "samples_per_s": four}));
+            offline.push(json!({"method": name, "threads": 3, "pipeline": "parallel_axes", "samples_per_s": four}));
         }
     }
 
@@ -151,8 +151,8 @@ fn one_thread(
     Ok(a.estimate())
 }
 
-/// The daemon's pipeline with `parallel_axes` (a thread per stage, the axes on three workers),
-/// fed from memory: what `alignd --parallel-axes` does with a backlog, without IPC. Returns the
+/// The daemon's pipeline with `parallel_axes` (batches of 1024, axes 1 and 2 of each batch on
+/// two workers), fed from memory: what `alignd --parallel-axes` does with a backlog, without IPC. Returns the
 /// estimate answered to the last sample.
 fn parallel_pipeline(
     options: &AlignmentConfig,
@@ -167,6 +167,7 @@ fn parallel_pipeline(
             }
             Ok(())
         }
+        fn load(&mut self, _: &pipeline::Load) {}
         fn finish(self) -> anyhow::Result<()> {
             self.0
                 .send(self.1)
@@ -230,21 +231,57 @@ fn whole_process(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::V
             .arg(&dir),
     )?;
     let input = dir.join("imu.csv");
+    let align = |threads: usize, output: bool| -> anyhow::Result<f64> {
+        let mut command = Command::new(&cli);
+        command.arg("align").arg("--input").arg(&input).args([
+            "--latitude",
+            "34",
+            "--threads",
+            &threads.to_string(),
+        ]);
+        if output {
+            command.arg("--output").arg(dir.join("attitude.csv"));
+        }
+        let start = Instant::now();
+        run_ok(&mut command)?;
+        Ok(start.elapsed().as_secs_f64())
+    };
     let start = Instant::now();
-    run_ok(
-        Command::new(&cli)
-            .arg("align")
-            .arg("--input")
-            .arg(&input)
-            .args(["--latitude", "34"]),
-    )?;
-    let seconds = start.elapsed().as_secs_f64();
+    let bytes = std::fs::read(&input)
+        .with_context(|| format!("reading {}", input.display()))?
+        .len();
+    let raw_read_s = start.elapsed().as_secs_f64();
+    let cpus = thread::available_parallelism().map_or(1, usize::from);
+    let seconds = align(cpus, false)?;
+    let mut by_threads = Vec::new();
+    for threads in [1, 2] {
+        let (bare, written) = (align(threads, false)?, align(threads, true)?);
+        println!(
+            "sins-align align --threads {threads}, {samples} samples: {bare:.2} s \
+             ({:.2} M samples/s), with the attitude CSV {written:.2} s ({:.2} M samples/s)",
+            samples as f64 / bare / 1e6,
+            samples as f64 / written / 1e6
+        );
+        by_threads.push(json!({
+            "threads": threads,
+            "whole_process_s": bare,
+            "with_attitude_csv_s": written,
+            "samples_per_s_with_attitude_csv": samples as f64 / written,
+        }));
+    }
     let _ = std::fs::remove_dir_all(&dir);
     println!(
-        "sins-align align, {samples} samples: {seconds:.2} s ({:.2} M samples/s)",
+        "sins-align align, {samples} samples: {seconds:.2} s ({:.2} M samples/s); raw read of \
+         the {bytes} B file {raw_read_s:.3} s",
         samples as f64 / seconds / 1e6
     );
-    Ok(json!({"whole_process_s": seconds, "samples": samples}))
+    Ok(json!({
+        "whole_process_s": seconds,
+        "samples": samples,
+        "file_bytes": bytes,
+        "raw_read_s": raw_read_s,
+        "by_threads": by_threads,
+    }))
 }
 
 /// `VmRSS` of `pid`, KiB.

@@ -461,6 +461,7 @@ impl<K: Sink> Batched<K> {
                 method: method.clone(),
                 axes: method.build()?.axes,
                 workers,
+                costs: FanOutCosts::default(),
             },
             solve: Solve::new(method)?,
             sink,
@@ -473,14 +474,15 @@ impl<K: Sink> Batched<K> {
 
     /// The pending batch through every stage; the failing stage's name on error.
     fn process(&mut self) -> Result<(), (&'static str, anyhow::Error)> {
-        let batch = std::mem::take(&mut self.pending);
+        // The pending vector is kept for the next batch (no allocation per batch).
+        let mut batch = std::mem::take(&mut self.pending);
         let n = batch.len();
         let [ingest, mechanisation, ..] = &mut self.load.stages;
         ingest.took(n, n);
         mechanisation.took(n, n);
         let alignment = |e| ("alignment", e);
         let mut mechanised = Vec::with_capacity(n);
-        for msg in batch {
+        for msg in batch.drain(..) {
             self.mechanise
                 .step(msg, &mut |m| {
                     mechanised.push(m);
@@ -510,7 +512,7 @@ impl<K: Sink> Batched<K> {
                 self.sink.put(o).map_err(|e| ("publish", e))?;
             }
         }
-        self.pending = Vec::with_capacity(self.capacity);
+        self.pending = batch;
         Ok(())
     }
 }
@@ -585,6 +587,58 @@ struct BatchAxes {
     method: Method,
     axes: Option<[AxisStage; 3]>,
     workers: AxisWorkers,
+    costs: FanOutCosts,
+}
+
+/// What the axes of a batch cost inline and what a hand-off to the workers adds, measured on
+/// this machine as the run goes (smoothed over the last few batches): a batch goes to the
+/// workers only when the two thirds of its axis work that they take off this thread outweigh
+/// the hand-off (two wake-ups, more on a crowded machine). So a paced stream (one epoch per
+/// batch) and cheap axes stay inline, and a backlog is spread when that pays.
+#[derive(Debug, Clone, Copy, Default)]
+struct FanOutCosts {
+    /// Inline axis work per epoch, ns; 0 until measured.
+    inline_ns: f64,
+    /// Time a fan-out takes beyond a third of its inline work, ns; 0 until measured.
+    overhead_ns: f64,
+}
+
+/// Weight of the newest measurement in [`FanOutCosts`]' running means.
+const COST_WEIGHT: f64 = 0.125;
+
+impl FanOutCosts {
+    /// Whether `epochs` epochs should go to the workers.
+    fn fan_out(&self, epochs: usize) -> bool {
+        // Inline first, to know the axes' cost; then hand off when it pays (the first
+        // hand-off measures its overhead).
+        epochs > 1
+            && self.inline_ns > 0.0
+            && epochs as f64 * self.inline_ns * 2.0 / 3.0 > self.overhead_ns
+    }
+
+    fn mean(old: f64, new: f64) -> f64 {
+        if old == 0.0 {
+            new
+        } else {
+            old + COST_WEIGHT * (new - old)
+        }
+    }
+
+    fn inline(&mut self, epochs: usize, elapsed: std::time::Duration) {
+        if epochs > 0 {
+            let per_epoch = elapsed.as_nanos() as f64 / epochs as f64;
+            self.inline_ns = FanOutCosts::mean(self.inline_ns, per_epoch);
+            if epochs > 1 {
+                // Measurements age: a crowded moment does not keep the workers idle forever.
+                self.overhead_ns *= 1.0 - COST_WEIGHT;
+            }
+        }
+    }
+
+    fn fanned_out(&mut self, epochs: usize, elapsed: std::time::Duration) {
+        let beyond = elapsed.as_nanos() as f64 - epochs as f64 * self.inline_ns / 3.0;
+        self.overhead_ns = FanOutCosts::mean(self.overhead_ns, beyond.max(1.0));
+    }
 }
 
 impl BatchAxes {
@@ -626,8 +680,9 @@ impl BatchAxes {
         out: &mut Vec<Msg<Identified>>,
     ) -> anyhow::Result<()> {
         let epochs: Vec<Epoch> = run.iter().filter_map(|m| m.epoch).collect();
+        let start = std::time::Instant::now();
         let snapshots = match self.axes.take() {
-            Some(axes) if epochs.len() > 1 => {
+            Some(axes) if self.costs.fan_out(epochs.len()) => {
                 let [mut a0, a1, a2] = axes;
                 let w = &self.workers;
                 w.jobs[0]
@@ -640,6 +695,7 @@ impl BatchAxes {
                 let (a1, s1) = w.done[0].recv().map_err(|_| Disconnected)?;
                 let (a2, s2) = w.done[1].recv().map_err(|_| Disconnected)?;
                 self.axes = Some([a0, a1, a2]);
+                self.costs.fanned_out(epochs.len(), start.elapsed());
                 (0..epochs.len())
                     .map(|k| lockstep([s0[k], s1[k], s2[k]]))
                     .collect()
@@ -650,6 +706,7 @@ impl BatchAxes {
                     .map(|e| lockstep([a[0].update(e), a[1].update(e), a[2].update(e)]))
                     .collect();
                 self.axes = Some(a);
+                self.costs.inline(epochs.len(), start.elapsed());
                 snaps
             }
             None => vec![None; epochs.len()],

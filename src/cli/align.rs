@@ -387,7 +387,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             staged::run(&text, &a.input, threads, &mut alignment, rows)?;
         }
     }
-    drop(writer);
     let Alignment {
         mut policy,
         last,
@@ -629,7 +628,6 @@ mod staged {
             }
             work();
         });
-        drop(align);
         let board = board.into_inner().unwrap_or_else(PoisonError::into_inner);
         if let Some(e) = board.failed {
             return Err(e);
