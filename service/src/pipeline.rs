@@ -1203,4 +1203,83 @@ mod tests {
             assert!(load.stages.iter().all(|s| s.queue_peak >= s.batch_peak));
         }
     }
+
+    #[test]
+    fn axes_on_the_workers_are_bit_identical_to_inline_axes() {
+        let m = method("pkf", 1);
+        let input = samples(12.0);
+        let mut mechanise = Mechanise::new(&m).unwrap();
+        let mut mechanised = Vec::new();
+        for (k, (id, sample)) in input.iter().enumerate() {
+            if k == 1500 {
+                mechanised.push(Msg::Restart(RestartCause::Requested));
+            }
+            let msg = Msg::Sample(Accepted {
+                id: *id,
+                sample: *sample,
+            });
+            mechanise
+                .step(msg, &mut |o| {
+                    mechanised.push(o);
+                    Ok(())
+                })
+                .unwrap();
+        }
+        let snapshots = |msgs: &[Msg<Identified>]| -> Vec<Option<[AxisSnapshot; 3]>> {
+            msgs.iter()
+                .filter_map(|msg| match msg {
+                    Msg::Sample(i) => Some(i.axes),
+                    _ => None,
+                })
+                .collect()
+        };
+        let mut inline = InlineAxes::new(&m).unwrap();
+        let mut expected = Vec::new();
+        for msg in mechanised.clone() {
+            inline
+                .step(msg, &mut |o| {
+                    expected.push(o);
+                    Ok(())
+                })
+                .unwrap();
+        }
+        let got = thread::scope(|scope| {
+            let mut axes = BatchAxes {
+                method: m.clone(),
+                axes: m.build().unwrap().axes,
+                workers: AxisWorkers::spawn(scope).unwrap(),
+                // Costly axes and a free hand-off: every batch of more than one epoch goes to
+                // the workers.
+                costs: FanOutCosts {
+                    inline_ns: 1e12,
+                    overhead_ns: 0.0,
+                },
+            };
+            let mut got = Vec::new();
+            let mut load = StageLoad::default();
+            for batch in mechanised.chunks(100) {
+                got.extend(axes.identify(batch.to_vec(), &mut load).unwrap());
+            }
+            assert!(axes.costs.fan_out(2), "the batches went to the workers");
+            got
+        });
+        let (want, got) = (snapshots(&expected), snapshots(&got));
+        assert_eq!(want.len(), input.len());
+        assert!(want.iter().filter(|s| s.is_some()).count() > 10);
+        assert_eq!(want, got);
+    }
+
+    #[test]
+    fn a_batch_goes_to_the_workers_only_when_that_pays() {
+        let mut costs = FanOutCosts::default();
+        assert!(!costs.fan_out(1000), "the inline cost is measured first");
+        costs.inline(100, std::time::Duration::from_micros(30));
+        assert!(costs.fan_out(1000), "then a hand-off is tried");
+        assert!(!costs.fan_out(1), "never for a single epoch");
+        costs.fanned_out(1000, std::time::Duration::from_micros(150));
+        // 0.3 µs per epoch inline, the hand-off 50 µs beyond a third of it.
+        assert!((costs.overhead_ns - 50_000.0).abs() < 1.0);
+        assert!(!costs.fan_out(200));
+        assert!(costs.fan_out(300));
+    }
 }
