@@ -136,10 +136,13 @@ pub fn serve(settings: &Settings, mut out: impl Inlet) -> anyhow::Result<()> {
         let timeout = next_control.min(next_status).saturating_duration_since(now);
         match imu.recv_timeout(timeout) {
             Ok(Some(raw)) => {
-                // Everything waiting, in one go: a batch for `--parallel-axes` (which bounds
-                // it), and by default each sample answered as it is taken.
+                // Everything waiting, in one go (a batch for `--parallel-axes`, which bounds
+                // it; by default each sample is answered as it is taken), until a restart
+                // check or a status is due.
                 forward(&mut ingest, &raw, &mut out)?;
-                while let Some(raw) = imu.try_recv()? {
+                let due = next_control.min(next_status);
+                while Instant::now() < due {
+                    let Some(raw) = imu.try_recv()? else { break };
                     forward(&mut ingest, &raw, &mut out)?;
                 }
                 out.flush()?;
