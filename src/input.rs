@@ -244,8 +244,8 @@ pub struct InputConfig {
     pub max_gap_s: f64,
     /// rad: a gap is bridged only if the attitude error it can put into C_b^b0 stays below this
     /// (bound: half the change of the gyro rate across the gap times its length). Any such error
-    /// reaches the heading as about δθ/(ω_ie cos L t): 1e-6 rad is 11" at 300 s and 34°, below
-    /// the noise floor; a swaying base exceeds it within a few samples, a still one does not.
+    /// reaches the heading as about δθ/(ω_ie cos L t): 2e-6 rad is 22" at 300 s and 34°, below
+    /// the noise floor; a swaying base exceeds it within two samples, a still one does not.
     pub max_gap_rotation_rad: f64,
     /// m/s: likewise for the velocity error in V^b0 (half the change of the specific force
     /// times the gap); it reaches the heading as about δv/(g cos L ω_ie t²/2): 3e-4 m/s is 13" at
@@ -261,7 +261,7 @@ impl Default for InputConfig {
             rate_hz: None,
             interval_tolerance: 0.1,
             max_gap_s: 0.1,
-            max_gap_rotation_rad: 1e-6,
+            max_gap_rotation_rad: 2e-6,
             max_gap_velocity_mps: 3e-4,
         }
     }
@@ -1055,7 +1055,7 @@ mod tests {
         let mut p = policy();
         accept(&mut p, &record(0, 0));
         // One sample lost while the rate changes by 1 rad/s: filling it could leave
-        // 0.5 · 1 · 0.005 = 2.5 mrad in the attitude, far beyond 1 µrad.
+        // 0.5 · 1 · 0.005 = 2.5 mrad in the attitude, far beyond 2 µrad.
         let mut r = record(2, 2);
         r.gyro[0] += 1.0 * 0.005;
         assert_eq!(accept(&mut p, &r), Some(RestartCause::Gap { missing: 1 }));

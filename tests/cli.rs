@@ -281,7 +281,7 @@ fn strict_refuses_dirty_input_and_a_daemon_config_is_read_offline() {
     let imu = simulated(&dir);
     let text = std::fs::read_to_string(&imu).unwrap();
     let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
-    let k = lines.len() - 100;
+    let k = lines.len() / 4;
     let cells: Vec<&str> = lines[k].split(',').collect();
     let mut cells: Vec<String> = cells.iter().map(|c| c.to_string()).collect();
     cells[1] = "nan".into();

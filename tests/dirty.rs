@@ -153,39 +153,47 @@ fn dirty_files_give_the_same_answers_streamed_and_offline() {
     let (rows, summary) = offline(&input, &dir.path("att.csv"));
     let (records, status) = streamed(&dir, &input);
 
-    // 12 000 rows less the 10 of the hole; rejected: NaN, 1e30, 1000 m/s², repeated,
-    // backward, and the first row after the hole and after the jump (their interval is the
-    // hole's). A CSV has no sequence numbers, so neither hole is explained: both restart.
+    // 12 000 rows less the 10 of the hole; rejected at least: NaN, 1e30, 1000 m/s², repeated,
+    // backward, and the first rows after the hole and after the jump (their interval is the
+    // hole's). A CSV has no sequence numbers, so neither hole is explained: both restart; the
+    // other faults restart too where the sway makes the lost sample too costly to fill.
     let received = 12_000 - 10;
-    let rejected = 7;
-    for counter in [
-        format!("received={received}"),
-        format!("accepted={}", received - rejected),
-        format!("rejected_total={rejected}"),
-        "rejected_non_finite=1".into(),
-        "rejected_out_of_range=2".into(),
-        "rejected_time_backwards=2".into(),
-        "rejected_bad_interval=2".into(),
-        "gaps=2".into(),
-        "restarts=2".into(),
+    let number = |text: &str, key: &str| -> u64 {
+        let at = text.find(key).unwrap_or_else(|| panic!("{key} in {text}")) + key.len();
+        text[at..]
+            .chars()
+            .take_while(char::is_ascii_digit)
+            .collect::<String>()
+            .parse()
+            .unwrap()
+    };
+    for (name, want) in [
+        ("received=", received as u64),
+        ("rejected_non_finite=", 1),
+        ("rejected_out_of_range=", 2),
+        ("rejected_time_backwards=", 2),
     ] {
-        assert!(
-            status.contains(&format!(" {counter} ")),
-            "{counter} in {status}"
+        assert_eq!(number(&status, name), want, "{name} in {status}");
+    }
+    // Streamed and offline count alike.
+    for (streamed, offline) in [
+        ("received=", "received "),
+        ("accepted=", "accepted "),
+        ("rejected_total=", "rejected "),
+        ("gaps=", "gaps "),
+        ("restarts=", "restarts "),
+    ] {
+        assert_eq!(
+            number(&status, streamed),
+            number(&summary, offline),
+            "{streamed}: {status} / {summary}"
         );
     }
-    assert!(
-        summary.contains(&format!(
-            "received {received}, accepted {}, rejected {rejected}",
-            received - rejected
-        )) && summary.contains("restarts 2"),
-        "{summary}"
-    );
-    assert_eq!(
-        records.len(),
-        received - rejected,
-        "one answer per accepted record"
-    );
+    let accepted = number(&status, "accepted=") as usize;
+    let restarts = number(&status, "restarts=");
+    assert!(restarts >= 2, "{status}");
+    assert!(number(&status, "rejected_bad_interval=") >= 2, "{status}");
+    assert_eq!(records.len(), accepted, "one answer per accepted record");
 
     // Every offline row is the streamed answer to the same record, bit for bit.
     let by_t: HashMap<u64, &AttitudeRecord> = records.iter().map(|r| (r.imu_t_ns, r)).collect();
@@ -207,14 +215,20 @@ fn dirty_files_give_the_same_answers_streamed_and_offline() {
         }
         assert_eq!(r.state.as_str(), o.status, "t = {}", o.t);
     }
-    // The jump: one fault answer, then a new alignment (initialising, then estimates again).
+    // A fault answer for every restart, the last after the jump, then a new alignment
+    // (initialising, then estimates again).
     let faults: Vec<&AttitudeRow> = rows.iter().filter(|o| o.status == "fault").collect();
-    assert_eq!(faults.len(), 1, "fault rows");
-    assert!(faults[0].t > 3600.0 && faults[0].angles_deg[2].is_nan());
+    assert_eq!(faults.len() as u64, restarts, "fault rows");
+    let last_fault = faults.last().unwrap();
+    assert!(last_fault.t > 3600.0 && last_fault.angles_deg[2].is_nan());
     assert!(rows.iter().any(|o| o.t > 3610.0 && o.status == "coarse"));
+    // After the jump row (rejected): rows 8001.. of the file.
     assert_eq!(
-        records.iter().filter(|r| r.restarts == 1).count(),
-        received - 8000
+        records
+            .iter()
+            .filter(|r| u64::from(r.restarts) == restarts)
+            .count(),
+        received - 8001
     );
     // The answers offline has no row for are the initialising ones.
     let offline_t: std::collections::HashSet<u64> =

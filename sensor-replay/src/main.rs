@@ -20,8 +20,16 @@ use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
 use sins_align::io::recording::Site;
-use sins_align::ranges::{Range, DURATION_S, HEIGHT_M, LATITUDE_DEG, TIME_S};
+use sins_align::ranges::{Range, HEIGHT_M, LATITUDE_DEG, TIME_S};
 use sins_align_client::DEFAULT_PREFIX;
+
+/// Length of a simulated replay (a stream may be short: warm-ups, tests).
+static REPLAY_S: Range = Range {
+    what: "replay length",
+    min: 0.01,
+    max: 86_400.0,
+    unit: "s",
+};
 
 /// A wait for another process.
 static WAIT_S: Range = Range {
@@ -71,8 +79,8 @@ struct SourceArgs {
 struct PlayArgs {
     #[command(flatten)]
     source: SourceArgs,
-    #[arg(long, value_name = "S", requires = "scenario", value_parser = DURATION_S.parser(),
-          help = DURATION_S.help("With --scenario: length of the run, s (default: the scenario's 600 s)"))]
+    #[arg(long, value_name = "S", requires = "scenario", value_parser = REPLAY_S.parser(),
+          help = REPLAY_S.help("With --scenario: length of the run, s (default: the scenario's 600 s)"))]
     duration: Option<f64>,
     /// With --scenario: noise seed (and, for sea, the seed of the sea state).
     #[arg(long, value_name = "N", default_value_t = 1, requires = "scenario")]
