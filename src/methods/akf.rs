@@ -1,6 +1,11 @@
 //! `akf`: the seed paper's method as we reconstruct it (§6.2): the `rls` model, with the gain
 //! computed from the recursively estimated innovation variance Λ in place of a configured R, so
 //! that no noise statistics are needed; first reconstructed vector at the initial time (eq. 18).
+//!
+//! Valid up to about 600 s–30 min: it extrapolates the truncated cubic to t = 0, so the truncation
+//! (growing as T⁴) costs more than in `rls`. Measured on error-free `static` data with T_n = T:
+//! below 0.1″ at 600 s, 23″ of yaw and 8″ of level at 3600 s, about 200″ at 14 400 s
+//! (docs/alignment.md §13).
 
 use super::{Context, IdentificationConfig};
 use crate::identification::{FirstVector, Model, NoiseLaw};

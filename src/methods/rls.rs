@@ -1,6 +1,10 @@
 //! `rls`: the seed paper's predecessor (§6.1): per-axis recursive least squares on
 //! V^{b0} = B·[τ, τ², τ³], τ = t/T_n, with a fixed unit measurement variance, then TRIAD on the
 //! reconstructed dual vector.
+//!
+//! Valid up to about 1 h: the cubic in t truncates V^{i0} (§5.1), an error that grows as T⁴. Measured
+//! on error-free `static` data with T_n = T: below 0.1″ at 600 s, 1.4″ (level) and 0.2″ (yaw) at
+//! 3600 s, 80″ (level) and 18″ (yaw) at 14 400 s (docs/alignment.md §13).
 
 use super::{Context, IdentificationConfig};
 use crate::identification::{FirstVector, Model, NoiseLaw};

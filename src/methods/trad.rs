@@ -7,6 +7,14 @@ use crate::identification::{AxisSnapshot, Domain};
 use crate::mechanisation::Epoch;
 use crate::triad::triad;
 use nalgebra::Vector3;
+use std::collections::VecDeque;
+
+/// Relative spacing of the kept history: an epoch is kept when it is at least this fraction of its
+/// time after the last kept one. The kept epochs around t2/2 are then 0.025 % of t2/2 apart (0.45 s
+/// at 1 h), short against the sway periods, so interpolating between them changes the first vector
+/// by far less than the method's σ/10 (measured:
+/// `tests/long_run.rs`), and at most ln 2 / 2.5e-4 ≈ 2 800 epochs lie in [t2/2, t2] whatever the length.
+const HISTORY_SPACING: f64 = 2.5e-4;
 
 /// `[method]` of `trad`.
 #[derive(
@@ -39,16 +47,19 @@ impl TradConfig {
     }
 }
 
-/// Traditional TRIAD on (V^{i0}(t1), V^{b0}(t1)), (V^{i0}(t2), V^{b0}(t2)) with t1 the epoch nearest
-/// below t2/2. It keeps the history of its integrals, so its memory grows with the alignment time.
+/// Traditional TRIAD on (V^{i0}(t1), V^{b0}(t1)), (V^{i0}(t2), V^{b0}(t2)) with t1 = t2/2, V^{b0}(t1)
+/// interpolated linearly between the kept epochs around it. It keeps a decimated history of its
+/// integrals: epochs spaced by
+/// [`HISTORY_SPACING`] of their time, and only from the last one at or before t2/2 on, since t2/2 only
+/// grows. Its memory is therefore bounded (≈ 2 800 epochs, 90 kB) however long it runs.
 /// Its σ is the white-noise floor of the configured sensor (it has no covariance of its own).
 pub struct Traditional {
     earth: Earth,
     domain: Domain,
     start_s: f64,
     noise: SensorNoise,
-    /// (t, V^{b0} or P^{b0}) at every epoch.
-    history: Vec<(f64, Vector3<f64>)>,
+    /// (t, V^{b0} or P^{b0}) at the kept epochs, from the last one at or before t2/2 on.
+    history: VecDeque<(f64, Vector3<f64>)>,
     latest: Option<Epoch>,
 }
 
@@ -60,8 +71,20 @@ impl Traditional {
             domain,
             start_s,
             noise,
-            history: Vec::new(),
+            history: VecDeque::new(),
             latest: None,
+        }
+    }
+
+    /// Epochs currently kept for the t1 lookup (bounded by about ln 2 / [`HISTORY_SPACING`]).
+    pub fn kept_epochs(&self) -> usize {
+        self.history.len()
+    }
+
+    fn observed(&self, epoch: &Epoch) -> Vector3<f64> {
+        match self.domain {
+            Domain::Velocity => epoch.v_b0,
+            Domain::Position => epoch.p_b0,
         }
     }
 
@@ -79,11 +102,22 @@ impl Solver for Traditional {
     }
 
     fn observe(&mut self, epoch: &Epoch, _axes: Option<&[AxisSnapshot; 3]>) {
-        let v = match self.domain {
-            Domain::Velocity => epoch.v_b0,
-            Domain::Position => epoch.p_b0,
-        };
-        self.history.push((epoch.t, v));
+        let v = self.observed(epoch);
+        if self
+            .history
+            .back()
+            .is_none_or(|&(t, _)| epoch.t - t >= HISTORY_SPACING * epoch.t)
+        {
+            self.history.push_back((epoch.t, v));
+        }
+        // t2/2 never decreases: epochs before the last one at or before it are never needed again.
+        while self
+            .history
+            .get(1)
+            .is_some_and(|&(t, _)| t <= epoch.t / 2.0)
+        {
+            self.history.pop_front();
+        }
         self.latest = Some(*epoch);
     }
 
@@ -92,12 +126,16 @@ impl Solver for Traditional {
         if epoch.t < self.start_s {
             return None;
         }
-        let k1 = self
-            .history
-            .partition_point(|&(t, _)| t <= epoch.t / 2.0)
-            .checked_sub(1)?;
-        let (t1, o1) = self.history[k1];
-        let (t2, o2) = *self.history.last()?;
+        let (t2, o2) = (epoch.t, self.observed(&epoch));
+        let t1 = t2 / 2.0;
+        let &(ta, oa) = self.history.front().filter(|&&(t, _)| t <= t1)?;
+        // Linear between the kept epochs around t2/2: the spacing is short against the sway periods.
+        let (tb, ob) = self.history.get(1).copied().unwrap_or((t2, o2));
+        let o1 = if tb > ta {
+            oa + (ob - oa) * ((t1 - ta) / (tb - ta))
+        } else {
+            oa
+        };
         let c = triad(&self.reference(t1), &self.reference(t2), &o1, &o2)?;
         Some(estimate_from(
             &self.earth,
