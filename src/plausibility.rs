@@ -4,7 +4,7 @@
 //!
 //! The [`Monitor`] watches the b0 mechanisation ([`Epoch`]: q_b^{b0}, V^{b0}) with O(1) memory and
 //! O(1) work per epoch, so the daemon and the offline tool run it alike and get bit-identical
-//! findings. What it can see physically (alignment-math.md §2):
+//! findings. What it can see physically (docs/alignment.md §2):
 //!
 //! - **Gravity magnitude.** b0 is inertial, so the specific force carried into b0 is gravity plus
 //!   the linear sway acceleration: f^{b0} = C_{i0}^{b0} (f^{i0} + C_n^{i0} ẍ^n) up to terms of order
