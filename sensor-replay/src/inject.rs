@@ -16,9 +16,9 @@
 //! | `interval@K` | `dt_ns` doubled | `rejected_bad_interval` |
 //! | `layout@K` | `layout_version` 99 | `rejected_bad_layout` |
 //! | `gap@K:N` | samples K..K+N not sent (`seq` and time jump) | `gaps` +1, `missing_samples` +N |
-//! | `timegap@K:N` | samples K..K+N not sent, later `seq` renumbered (only time jumps) | `gaps` +1, `missing_samples` +N |
+//! | `timegap@K:N` | samples K..K+N not sent, later `seq` renumbered (only time jumps) | `gaps` +1, `missing_samples` +N, `restarts` +1 (a hole `seq` does not explain) |
 //!
-//! A gap of more than `validation.max_bridged_samples` (default 20) restarts the alignment.
+//! A gap is bridged only when explained, at most `[input] max_gap_s` (0.1 s) long and quiet; otherwise it restarts the alignment.
 
 use std::str::FromStr;
 
