@@ -2,7 +2,7 @@
 //! specification, `sins-align align` either fails (non-zero exit, nothing written) or ends with a
 //! yaw error within 3 × its own 1σ. Each class is tried on several seeds and scenarios.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use sins_align::attitude::{euler_error, euler_to_dcm};
@@ -10,22 +10,9 @@ use sins_align::io::{read_attitude_csv, write_imu_csv};
 use sins_align::sim::{Scenario, Simulator};
 use sins_align::SampleKind;
 
-struct Dir(PathBuf);
+mod common;
 
-impl Dir {
-    fn new(name: &str) -> Dir {
-        let d =
-            std::env::temp_dir().join(format!("sins-align-faults-{}-{name}", std::process::id()));
-        std::fs::create_dir_all(&d).unwrap();
-        Dir(d)
-    }
-}
-
-impl Drop for Dir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+use common::TempDir;
 
 /// One data row: t, gyro (rad/s), accel (m/s²), as text cells.
 type Rows = Vec<Vec<String>>;
@@ -160,7 +147,7 @@ fn faults() -> Vec<(&'static str, Fault)> {
 
 #[test]
 fn no_fault_class_ends_with_exit_0_and_a_yaw_error_beyond_3_sigma() {
-    let dir = Dir::new("classes");
+    let dir = TempDir::new("classes");
     let mut tried = 0;
     let mut failed_runs = 0;
     for (name, seed) in [("sway", 11), ("sway-linear", 12), ("static", 13)] {
@@ -170,8 +157,8 @@ fn no_fault_class_ends_with_exit_0_and_a_yaw_error_beyond_3_sigma() {
         for (fault, apply) in faults() {
             let mut faulty = rows.clone();
             let shift = apply(&mut faulty);
-            let input = dir.0.join("in.csv");
-            let output = dir.0.join("att.csv");
+            let input = dir.path("in.csv");
+            let output = dir.path("att.csv");
             let _ = std::fs::remove_file(&output);
             write(&input, &head, &faulty);
             let out = Command::new(env!("CARGO_BIN_EXE_sins-align"))

@@ -12,11 +12,10 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use sins_align::io::recording::{ImuRecord, ImuRecordingWriter, RecordingHeader, Site, Stream};
 use sins_align::io::AtomicFile;
-use sins_align_client::{create_node, ImuSubscriber, WaitMode, IMU_LAYOUT_VERSION};
+use sins_align_client::{create_node, ImuSubscriber, WaitMode};
 use tracing::{info, warn};
 
 use crate::source::WireImu;
-use alignd::convert::library_kind;
 
 /// When to stop (besides SIGINT/SIGTERM).
 #[derive(Debug, Clone)]
@@ -46,19 +45,10 @@ pub struct Summary {
     pub duration: Duration,
 }
 
-/// The IMU record of a wire sample, or `None` for a foreign layout or an unknown kind.
+/// The IMU record of a wire sample, or `None` for a foreign layout or an unknown kind (the
+/// daemon's conversion, so a recording holds exactly what alignd would judge).
 pub fn to_record(s: &WireImu) -> Option<ImuRecord> {
-    if s.layout_version != IMU_LAYOUT_VERSION {
-        return None;
-    }
-    Some(ImuRecord {
-        seq: s.seq,
-        t_ns: s.t_ns,
-        dt_ns: s.dt_ns,
-        kind: library_kind(s.kind().ok()?),
-        gyro: s.gyro,
-        accel: s.accel,
-    })
+    alignd::convert::to_record(s).ok()
 }
 
 /// The header is written with the first sample, whose `dt_ns` gives the nominal rate; the file
