@@ -11,6 +11,7 @@
 //! - [`input`]: the input policy (validation, gaps, restarts) shared by the offline tool and the daemon;
 //! - [`earth`]: constants, gravity, C_e^n, C_{i0}^n(t), closed forms f^{i0}, V^{i0}, P^{i0};
 //! - [`attitude`]: the PSINS Euler convention, DCMs and quaternions;
+//! - [`frames`]: the body axes an IMU is logged in (RFU, FRD, FLU) and their conversion to RFU;
 //! - [`mechanisation`]: q_b^{b0}, V^{b0}, P^{b0} with coning and sculling;
 //! - [`triad`]: the dual-vector solution;
 //! - [`identification`]: parameter models, RLS and adaptive-KF axis filters, reconstruction;
@@ -26,6 +27,7 @@ pub mod attitude;
 pub mod config;
 pub mod earth;
 pub mod evaluation;
+pub mod frames;
 pub mod identification;
 pub mod imu;
 pub mod input;
