@@ -5,12 +5,13 @@
 #     received = accepted + rejected_total, published = accepted, rejected 0, dropped 0,
 #     received = the number of samples sent, and the replay got an answer for every sample;
 #   * flat memory: alignd's VmRSS (/proc/PID/status) grows by less than SOAK_RSS_KIB (default
-#     1024 KiB) between a sample after warm-up (SOAK_WARMUP_PCT, default 20 % of the samples
-#     received) and the end.
+#     1024 KiB) between a sample after warm-up (SOAK_WARMUP_S seconds of data if set, else
+#     SOAK_WARMUP_PCT, default 20 % of the samples) and the end.
 # Prints the figures. Exit 0 on success, 1 on a failed check.
 #
 #   tests/soak.sh                  # the 1-hour data set (takes a few minutes at max speed)
 #   SOAK_S=600 tests/soak.sh       # the short version CI runs
+#   SOAK_S=86400 SOAK_METHOD=trad tests/soak.sh   # a day of data through one method (issue 12)
 #
 # Uses the release binaries in target/release (builds them if missing), its own service
 # prefix and temporary directory; stops every process it started on exit.
@@ -19,6 +20,7 @@ set -euo pipefail
 SOAK_S=${SOAK_S:-3600}
 SOAK_RSS_KIB=${SOAK_RSS_KIB:-1024}
 SOAK_WARMUP_PCT=${SOAK_WARMUP_PCT:-20}
+SOAK_METHOD=${SOAK_METHOD:-pkf}
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 BIN=${SOAK_BIN:-$ROOT/target/release}
 if [[ ! -x $BIN/alignd || ! -x $BIN/sensor-replay || ! -x $BIN/align-client ]]; then
@@ -41,10 +43,14 @@ cleanup() {
 trap cleanup EXIT
 
 samples=$(awk -v s="$SOAK_S" 'BEGIN { printf "%d", s * 200 }')
-warmup=$(( samples * SOAK_WARMUP_PCT / 100 ))
-echo "soak: ${SOAK_S} s of 200 Hz sway data = ${samples} samples at max speed, prefix ${PREFIX}"
+if [[ -n ${SOAK_WARMUP_S:-} ]]; then
+    warmup=$(awk -v s="$SOAK_WARMUP_S" 'BEGIN { printf "%d", s * 200 }')
+else
+    warmup=$(( samples * SOAK_WARMUP_PCT / 100 ))
+fi
+echo "soak: ${SOAK_S} s of 200 Hz sway data = ${samples} samples at max speed, method ${SOAK_METHOD}, prefix ${PREFIX}"
 
-"$BIN/alignd" run --latitude 34 --service-prefix "$PREFIX" 2>"$TMP/alignd.log" &
+"$BIN/alignd" run --latitude 34 --method "$SOAK_METHOD" --service-prefix "$PREFIX" 2>"$TMP/alignd.log" &
 ALIGND_PID=$!
 
 status_line() {
@@ -65,7 +71,7 @@ play() { # play DURATION_S FROM OUT
 # Warm-up: the first SOAK_WARMUP_PCT % of the stream, then the first RSS sample once alignd has
 # taken all of it. The rest of the stream then continues it (--from: same seq and times, so no
 # gap).
-warm_s=$(awk -v s="$SOAK_S" -v p="$SOAK_WARMUP_PCT" 'BEGIN { printf "%.3f", s * p / 100 }')
+warm_s=$(awk -v n="$warmup" 'BEGIN { printf "%.3f", n / 200 }')
 start=$(date +%s.%N)
 play "$warm_s" 0 "$TMP/warmup.out" || { echo "soak: FAIL: warm-up replay"; tail -20 "$TMP/replay.log"; exit 1; }
 for _ in $(seq 100); do
