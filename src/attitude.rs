@@ -103,6 +103,75 @@ impl Angles {
     }
 }
 
+/// Aerospace Euler angles [roll φ, pitch θ, heading ψ] (rad) of a NED attitude for an FRD body:
+/// C_b^n = Rz(ψ)·Ry(θ)·Rx(φ), heading clockwise from north.
+pub type NedEuler = Vector3<f64>;
+
+/// C_frd^ned from aerospace [roll, pitch, heading] (rad).
+pub fn ned_euler_to_dcm(att: &NedEuler) -> Matrix3<f64> {
+    let (sr, cr) = att[0].sin_cos();
+    let (sp, cp) = att[1].sin_cos();
+    let (sh, ch) = att[2].sin_cos();
+    Matrix3::new(
+        ch * cp,
+        ch * sp * sr - sh * cr,
+        ch * sp * cr + sh * sr,
+        sh * cp,
+        sh * sp * sr + ch * cr,
+        sh * sp * cr - ch * sr,
+        -sp,
+        cp * sr,
+        cp * cr,
+    )
+}
+
+/// Aerospace [roll, pitch, heading] (rad) from C_frd^ned; pitch is clamped at ±90°, heading in
+/// [0, 2π). At ±90° pitch (gimbal lock) roll is set to 0 and the rotation given to the heading.
+pub fn dcm_to_ned_euler(c: &Matrix3<f64>) -> NedEuler {
+    let pitch = (-c[(2, 0)]).clamp(-1.0, 1.0).asin();
+    let (roll, psi) = if c[(2, 0)].abs() <= 0.999_999 {
+        (c[(2, 1)].atan2(c[(2, 2)]), c[(1, 0)].atan2(c[(0, 0)]))
+    } else {
+        (0.0, (-c[(0, 1)]).atan2(c[(1, 1)]))
+    };
+    Vector3::new(roll, pitch, heading(-psi))
+}
+
+/// An attitude in the aerospace convention: NED navigation frame, FRD body, aerospace Euler
+/// angles and q_b^ned, all from the one C_b^n (RFU → ENU) the methods give, renamed exactly
+/// ([`crate::frames::enu_to_ned`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NedAngles {
+    /// Roll (right side down positive), deg.
+    pub roll_deg: f64,
+    /// Pitch (nose up positive), deg.
+    pub pitch_deg: f64,
+    /// Heading (clockwise from north), deg, in [0, 360).
+    pub heading_deg: f64,
+    /// q_b^ned [w, x, y, z] (body FRD → nav NED).
+    pub q_b_ned: [f64; 4],
+    /// 1σ of [roll, pitch, heading], deg: the method's 1σ of the PSINS [roll, pitch, yaw]
+    /// (docs/alignment.md §1), which are the same angles to first order in the tilt.
+    pub sigma_deg: [f64; 3],
+}
+
+impl NedAngles {
+    /// From C_b^n (body RFU → nav ENU) and the 1σ of PSINS [pitch, roll, yaw] (rad).
+    pub fn new(c_b_to_n: &Matrix3<f64>, sigma: &Vector3<f64>) -> NedAngles {
+        let c = crate::frames::enu_to_ned(c_b_to_n);
+        let att = dcm_to_ned_euler(&c).map(f64::to_degrees);
+        let q = dcm_to_quat(&c);
+        let s = sigma.map(f64::to_degrees);
+        NedAngles {
+            roll_deg: att[0],
+            pitch_deg: att[1],
+            heading_deg: att[2],
+            q_b_ned: [q.w, q.i, q.j, q.k],
+            sigma_deg: [s[1], s[0], s[2]],
+        }
+    }
+}
+
 /// Wraps an angle difference into (−π, π], rad.
 pub fn wrap_pi(a: f64) -> f64 {
     let w = a.rem_euclid(std::f64::consts::TAU);
@@ -175,6 +244,61 @@ mod tests {
         assert!((heading(30.0 * DEG) - 330.0 * DEG).abs() < 1e-12);
         assert!((heading(-90.0 * DEG) - 90.0 * DEG).abs() < 1e-12);
         assert_eq!(heading(0.0), 0.0);
+    }
+
+    #[test]
+    fn ned_angles_are_the_aerospace_sequence_of_the_renamed_rotation() {
+        let rz = |a: f64| Rotation3::from_axis_angle(&Vector3::z_axis(), a);
+        let ry = |a: f64| Rotation3::from_axis_angle(&Vector3::y_axis(), a);
+        let rx = |a: f64| Rotation3::from_axis_angle(&Vector3::x_axis(), a);
+        for &(r, p, h) in &[
+            (1.0, -2.0, 30.0),
+            (-120.0, 45.0, 359.0),
+            (5.0, -89.0, 180.0),
+            (0.0, 0.0, 0.0),
+        ] {
+            let att = Vector3::new(r * DEG, p * DEG, h * DEG);
+            let c = (rz(att[2]) * ry(att[1]) * rx(att[0])).into_inner();
+            assert!((ned_euler_to_dcm(&att) - c).norm() < 1e-15);
+            let back = dcm_to_ned_euler(&c);
+            let d = back - att;
+            assert!(
+                d[0].abs() < 1e-12 && d[1].abs() < 1e-12 && wrap_pi(d[2]).abs() < 1e-12,
+                "{att:?} -> {back:?}"
+            );
+        }
+        // Gimbal lock: the rotation survives, roll goes to 0.
+        let c = ned_euler_to_dcm(&Vector3::new(0.0, 90.0 * DEG, 40.0 * DEG));
+        let back = dcm_to_ned_euler(&c);
+        assert!((ned_euler_to_dcm(&back) - c).norm() < 1e-9, "{back:?}");
+
+        // The same attitude in both conventions: PSINS (1°, −2°, yaw 30°) is a heading of 330°;
+        // the NED heading agrees exactly in the level case and the tilts to first order.
+        let psins = Vector3::new(1.0 * DEG, -2.0 * DEG, 30.0 * DEG);
+        let ned = NedAngles::new(&euler_to_dcm(&psins), &Vector3::new(1e-3, 2e-3, 3e-3));
+        assert!((ned.heading_deg - 330.0).abs() < 0.05, "{ned:?}");
+        assert!((ned.pitch_deg - 1.0).abs() < 0.05 && (ned.roll_deg + 2.0).abs() < 0.05);
+        let level = NedAngles::new(&euler_to_dcm(&Vector3::new(0.0, 0.0, 30.0 * DEG)), &psins);
+        assert!((level.heading_deg - 330.0).abs() < 1e-12, "{level:?}");
+        assert_eq!(
+            ned.sigma_deg,
+            [
+                2e-3f64.to_degrees(),
+                1e-3f64.to_degrees(),
+                3e-3f64.to_degrees()
+            ]
+        );
+        // q_b^ned is the rotation of the renamed DCM.
+        let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            ned.q_b_ned[0],
+            ned.q_b_ned[1],
+            ned.q_b_ned[2],
+            ned.q_b_ned[3],
+        ));
+        let c = ned_euler_to_dcm(
+            &Vector3::new(ned.roll_deg, ned.pitch_deg, ned.heading_deg).map(f64::to_radians),
+        );
+        assert!((q.to_rotation_matrix().matrix() - c).norm() < 1e-12);
     }
 
     #[test]

@@ -3,23 +3,43 @@
 
 use anyhow::{bail, Context};
 use sins_align::config::AlignmentConfig;
+use sins_align::frames::{BodyFrame, NavFrame};
 use sins_align::identification::{Domain, FirstVector};
 use sins_align::input::{InputPolicy, RestartCause, Verdict};
-use sins_align::io::recording::{self, ImuRecord};
+use sins_align::io::recording::ImuRecord;
 use sins_align::io::{refuse_same_file, AtomicFile};
+use sins_align::io::{AccelUnit, GyroUnit, ImuConvention, ImuFile, ImuFormat};
 use sins_align::io::{AttitudeWriter, ImuCsvReader};
 use sins_align::lifecycle::{AlignState, Lifecycle};
 use sins_align::ranges::{HEIGHT_M, LATITUDE_DEG, RATE_HZ, TIME_S, TN_S};
 use sins_align::{Aligner, Estimate, MethodConfig};
-use std::fs::File;
-use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// IMU file: CSV (see README) or a sensor-replay recording (.bin).
+    /// IMU file: CSV, PSINS `[wm vm t]` matrix, PSINS compact log (.imu) or a sensor-replay
+    /// recording (.bin); see README, "File formats".
     #[arg(long)]
     input: PathBuf,
+    /// The input's format (default: detected: the recording magic is bin, a PSINS SIMU comment
+    /// or six numbers on the first data line psins-imu, another line of numbers psins, else csv).
+    #[arg(long, value_name = "csv|psins|psins-imu|bin")]
+    format: Option<ImuFormat>,
+    /// The axes the IMU's gyro and accelerometer columns are logged in (csv, psins, psins-imu).
+    #[arg(long, value_name = "rfu|frd|flu", default_value = "rfu")]
+    body_frame: BodyFrame,
+    /// The gyro columns' unit (csv, psins); for increments the same unit times s: rad/s = rad,
+    /// deg/s = deg, deg/h = arcsec.
+    #[arg(long, value_name = "rad/s|deg/s|deg/h", default_value = "rad/s")]
+    gyro_unit: GyroUnit,
+    /// The accelerometer columns' unit (csv, psins), g = 9.80665 m/s²; for increments the same
+    /// unit times s (m/s, g·s).
+    #[arg(long, value_name = "m/s2|g", default_value = "m/s2")]
+    accel_unit: AccelUnit,
+    /// The navigation frame of the attitude CSV: enu (PSINS pitch, roll, yaw, heading; q_b^n
+    /// for an RFU body) or ned (aerospace roll, pitch, heading; q_b^ned for an FRD body).
+    #[arg(long, value_name = "enu|ned", default_value = "enu")]
+    nav_frame: NavFrame,
     /// Configuration: the TOML of `alignd run --config` ([site], [sensor], [mechanisation],
     /// [method], [aligned], [input], [plausibility]; alignd's own sections are skipped). Flags
     /// override it.
@@ -31,7 +51,8 @@ pub struct Args {
     #[arg(long, value_name = "M", allow_hyphen_values = true, value_parser = HEIGHT_M.parser(),
           help = HEIGHT_M.help("Height of the site, m (default: the file's, else 0)"))]
     height: Option<f64>,
-    /// Use --latitude/--height (or the configuration's site) even where the file carries another site.
+    /// Use --latitude/--height/--rate (or the configuration's site and rate) even where the file
+    /// carries another site or rate.
     #[arg(long)]
     override_site: bool,
     #[arg(long, value_name = "HZ", value_parser = RATE_HZ.parser(),
@@ -94,33 +115,31 @@ struct FileSite {
 
 type Records = Box<dyn Iterator<Item = anyhow::Result<ImuRecord>>>;
 
-/// An opened input: a recording streamed record by record, or a CSV file read whole, to be
-/// parsed on several threads.
+/// An opened input: records streamed one by one (a recording, a PSINS file), or a CSV file read
+/// whole, to be parsed on several threads, with the convention its columns are logged in.
 enum Input {
     Records(Records),
-    Csv(Vec<u8>),
+    Csv(Vec<u8>, ImuConvention),
 }
 
-/// The records of a CSV file or, recognised by its magic bytes, a `sensor-replay` recording.
-fn open_input(path: &Path) -> anyhow::Result<(Input, FileSite)> {
-    let open = || File::open(path).with_context(|| format!("opening {}", path.display()));
-    let mut magic = [0u8; 8];
-    let is_recording = open()?.read_exact(&mut magic).is_ok() && magic == recording::MAGIC;
+/// The records of the input in its format (`--format`, else detected), converted at the reader
+/// from `--body-frame`, `--gyro-unit` and `--accel-unit` to body RFU, SI.
+fn open_input(a: &Args) -> anyhow::Result<(Input, FileSite)> {
+    let path = &a.input;
     let name = path.display().to_string();
-    if is_recording {
-        let reader = recording::ImuRecordingReader::new(BufReader::new(open()?))
-            .with_context(|| format!("reading {name}"))?;
-        let h = reader.header();
-        // A recording made without a site (`sensor-replay record` without --latitude) says NaN.
-        let known = |v: f64| v.is_finite().then_some(v);
-        let site = FileSite {
-            latitude_deg: known(h.site.latitude_deg),
-            height_m: known(h.site.height_m),
-            rate_hz: known(h.rate_hz).filter(|r| *r > 0.0),
-        };
-        let records = reader.map(move |r| r.with_context(|| format!("reading {name}")));
-        Ok((Input::Records(Box::new(records)), site))
-    } else {
+    let convention = ImuConvention {
+        body_frame: a.body_frame,
+        gyro_unit: a.gyro_unit,
+        accel_unit: a.accel_unit,
+    };
+    let (format, detected) = match a.format {
+        Some(f) => (f, false),
+        None => (
+            ImuFormat::detect_file(path).with_context(|| format!("opening {name}"))?,
+            true,
+        ),
+    };
+    if format == ImuFormat::Csv {
         let text = std::fs::read(path).with_context(|| format!("reading {name}"))?;
         let m = ImuCsvReader::in_memory(&text)
             .with_context(|| format!("reading {name}"))?
@@ -130,8 +149,21 @@ fn open_input(path: &Path) -> anyhow::Result<(Input, FileSite)> {
             height_m: m.height_m,
             rate_hz: m.rate_hz,
         };
-        Ok((Input::Csv(text), site))
+        return Ok((Input::Csv(text, convention), site));
     }
+    let how = format.describe(detected);
+    let file = ImuFile::open(path, Some(format), convention)
+        .with_context(|| format!("reading {name} as {how}"))?;
+    let m = file.metadata;
+    let site = FileSite {
+        latitude_deg: m.latitude_deg,
+        height_m: m.height_m,
+        rate_hz: m.rate_hz,
+    };
+    let records = file
+        .records
+        .map(move |r| r.with_context(|| format!("reading {name} as {how}")));
+    Ok((Input::Records(Box::new(records)), site))
 }
 
 /// The configuration: the file (or the defaults), the file's site and rate, then the flags.
@@ -158,13 +190,20 @@ fn configure(a: &Args, file: &FileSite) -> anyhow::Result<AlignmentConfig> {
             }
         }
     }
+    let given_rate = a.rate.or(config.input.rate_hz);
+    if let (false, Some(given), Some(found)) = (a.override_site, given_rate, file.rate_hz) {
+        // Rates from an interval in ms (a PSINS header) are equal to rounding only.
+        if (given - found).abs() > 1e-9 * found {
+            bail!(
+                "{} says the rate is {found} Hz, but {given} Hz was given; \
+                 pass --override-site to use {given} Hz",
+                a.input.display()
+            );
+        }
+    }
     config.site.latitude_deg = given_latitude.or(file.latitude_deg);
     config.site.height_m = given_height.or(file.height_m);
-    if let Some(rate) = a.rate {
-        config.input.rate_hz = Some(rate);
-    } else if config.input.rate_hz.is_none() {
-        config.input.rate_hz = file.rate_hz;
-    }
+    config.input.rate_hz = given_rate.or(file.rate_hz);
     if let Some(name) = &a.method {
         if name != config.method.name() {
             config.method = MethodConfig::by_name(name)?;
@@ -355,7 +394,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(output) = &a.output {
         refuse_same_file(&a.input, output)?;
     }
-    let (input, file_site) = open_input(&a.input)?;
+    let (input, file_site) = open_input(&a)?;
     let config = configure(&a, &file_site)?;
     let mut output = match &a.output {
         Some(p) => {
@@ -369,7 +408,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         None => std::thread::available_parallelism().map_or(1, usize::from),
     };
     let mut writer = match output.as_mut() {
-        Some(file) => Some(AttitudeWriter::new(file)?),
+        Some(file) => Some(AttitudeWriter::in_frame(file, a.nav_frame)?),
         None => None,
     };
     match input {
@@ -383,10 +422,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 })?;
             }
         }
-        Input::Csv(text) => {
+        Input::Csv(text, convention) => {
             // The header is written; the staged pipeline appends the rows, formatted apart.
             let rows = writer.take().map(AttitudeWriter::finish).transpose()?;
-            staged::run(&text, &a.input, threads, &mut alignment, rows)?;
+            let csv = ImuCsvReader::in_memory(&text)
+                .with_context(|| format!("reading {}", a.input.display()))?
+                .with_convention(convention);
+            staged::run(csv, &a.input, threads, &mut alignment, rows, a.nav_frame)?;
         }
     }
     let Alignment {
@@ -473,7 +515,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 mod staged {
     use super::{Alignment, Line};
     use anyhow::Context;
-    use sins_align::io::{AtomicFile, AttitudeWriter, ImuCsvReader};
+    use sins_align::frames::NavFrame;
+    use sins_align::io::{AtomicFile, AttitudeWriter, ImuCsvText};
     use std::io::Write;
     use std::path::Path;
     use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
@@ -539,21 +582,22 @@ mod staged {
         m.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// Runs `alignment` over the records of the CSV file `text` on `threads` threads, appending the attitude
-    /// rows (formatted exactly as [`AttitudeWriter`] does) to `rows`, whose header is written.
+    /// Runs `alignment` over the records of the CSV file `csv` (read from `path`) on `threads`
+    /// threads, appending the attitude rows (formatted exactly as [`AttitudeWriter`] does in
+    /// `frame`) to `rows`, whose header is written.
     pub(super) fn run(
-        text: &[u8],
+        csv: ImuCsvText<'_>,
         path: &Path,
         threads: usize,
         alignment: &mut Alignment<'_>,
         rows: Option<&mut AtomicFile>,
+        frame: NavFrame,
     ) -> anyhow::Result<()> {
         let name = path.display();
-        let csv = ImuCsvReader::in_memory(text).with_context(|| format!("reading {name}"))?;
         let chunks = csv.chunks((csv.body_bytes() / CHUNK_BYTES).max(threads));
         let mut intervals = csv.intervals();
         let wanted = rows.is_some();
-        let header = AttitudeWriter::new(Vec::new())?.finish()?.len();
+        let header = AttitudeWriter::in_frame(Vec::new(), frame)?.finish()?.len();
         // The sequential part: records of a parsed chunk, in order, then the method on each.
         let align = Mutex::new(|parsed, lines: &mut Vec<Line>| -> anyhow::Result<()> {
             let mut records = Vec::new();
@@ -613,7 +657,7 @@ mod staged {
                     drop(b);
                     result.and_then(|()| write_ready(&board, &output))
                 }
-                Task::Format(k, lines) => format(&lines, header).and_then(|text| {
+                Task::Format(k, lines) => format(&lines, header, frame).and_then(|text| {
                     lock(&board).formatted[k] = Some(text);
                     write_ready(&board, &output)
                 }),
@@ -640,9 +684,11 @@ mod staged {
             .with_context(|| format!("reading {name}"))
     }
 
-    /// The rows' text, as [`AttitudeWriter`] writes them after its header of `header` bytes.
-    fn format(lines: &[Line], header: usize) -> anyhow::Result<Vec<u8>> {
-        let mut w = AttitudeWriter::new(Vec::with_capacity(header + 160 * lines.len()))?;
+    /// The rows' text, as [`AttitudeWriter`] writes them in `frame` after its header of
+    /// `header` bytes.
+    fn format(lines: &[Line], header: usize, frame: NavFrame) -> anyhow::Result<Vec<u8>> {
+        let mut w =
+            AttitudeWriter::in_frame(Vec::with_capacity(header + 160 * lines.len()), frame)?;
         for line in lines {
             line.write(&mut w)?;
         }

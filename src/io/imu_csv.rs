@@ -2,7 +2,9 @@
 //!
 //! Optional lines starting with `#`, then a header matched by column name (other columns are ignored):
 //! `t,dtx,dty,dtz,dvx,dvy,dvz` (increments in rad and m/s over the interval ending at t, s) or
-//! `t,gx,gy,gz,ax,ay,az` (rates in rad/s and specific force in m/s²). Body frame Right-Forward-Up.
+//! `t,gx,gy,gz,ax,ay,az` (rates in rad/s and specific force in m/s²). Body frame Right-Forward-Up,
+//! unless the reader is told another convention ([`ImuCsvReader::with_convention`]: FRD or FLU
+//! axes, °/s, °/h, g), which it converts each row from as it parses it.
 //! A UTF-8 byte-order mark and CRLF line ends are accepted. A comment before the header may carry
 //! the site and rate as `key=value` words: `latitude_deg=34 height_m=0 rate_hz=200`.
 //!
@@ -16,6 +18,7 @@
 //! the new one, and a CSV, having no sequence numbers, never explains a hole: the policy treats
 //! one as a clock fault and restarts.
 
+use super::convention::ImuConvention;
 use super::text::TextLines;
 use super::{FormatError, IoError};
 use crate::imu::{ImuSample, SampleKind};
@@ -25,8 +28,8 @@ use std::io::{BufRead, Write};
 const INCREMENT_COLUMNS: [&str; 7] = ["t", "dtx", "dty", "dtz", "dvx", "dvy", "dvz"];
 const RATE_COLUMNS: [&str; 7] = ["t", "gx", "gy", "gz", "ax", "ay", "az"];
 
-/// A parsed row: (line, t_ns, gyro, accel).
-type Row = (usize, u64, [f64; 3], [f64; 3]);
+/// A parsed row: (line, t_ns, gyro, accel), in body RFU and SI units.
+pub(crate) type Row = (usize, u64, [f64; 3], [f64; 3]);
 
 /// What the comments before the header say about the recording.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -41,7 +44,7 @@ pub struct CsvMetadata {
 
 impl CsvMetadata {
     /// Takes the `key=value` words of one comment line.
-    fn read_comment(&mut self, comment: &str) {
+    pub(crate) fn read_comment(&mut self, comment: &str) {
         for word in comment.split_whitespace() {
             let Some((key, value)) = word.split_once('=') else {
                 continue;
@@ -67,6 +70,8 @@ struct Layout {
     index: [usize; 7],
     names: [&'static str; 7],
     width: usize,
+    /// How the gyro and accelerometer cells are logged.
+    convention: ImuConvention,
 }
 
 /// Reads the comments and the header: the header's line number, the layout and the metadata.
@@ -117,6 +122,7 @@ fn read_header<R: BufRead>(
         index,
         names,
         width: cols.len(),
+        convention: ImuConvention::default(),
     };
     Ok((line_no, layout, metadata))
 }
@@ -163,14 +169,17 @@ impl Layout {
             let msg = format!("time {} s is not in [0, 1.8e10] s", v[0]);
             return Some(Err(format_error(line_no, Some("t"), &msg)));
         };
-        Some(Ok((line_no, t_ns, [v[1], v[2], v[3]], [v[4], v[5], v[6]])))
+        let (gyro, accel) = self
+            .convention
+            .convert([v[1], v[2], v[3]], [v[4], v[5], v[6]]);
+        Some(Ok((line_no, t_ns, gyro, accel)))
     }
 }
 
 /// The interval rule of the module doc, applied to the parsed rows in file order: turns rows
 /// into records (`seq` from 0, `dt_ns`). Cheap and sequential: it depends on the previous row.
 #[derive(Debug, Clone)]
-pub struct Intervals {
+pub(crate) struct Intervals {
     kind: SampleKind,
     /// The first row, held until the second gives it its interval.
     first: Option<Row>,
@@ -181,7 +190,7 @@ pub struct Intervals {
 }
 
 impl Intervals {
-    fn new(kind: SampleKind) -> Intervals {
+    pub(crate) fn new(kind: SampleKind) -> Intervals {
         Intervals {
             kind,
             first: None,
@@ -192,7 +201,11 @@ impl Intervals {
 
     /// The next row in file order; its records (none for the first row, two for the second)
     /// go to `out`.
-    fn push(&mut self, row: Row, out: &mut impl FnMut(ImuRecord)) -> Result<(), FormatError> {
+    pub(crate) fn push(
+        &mut self,
+        row: Row,
+        out: &mut impl FnMut(ImuRecord),
+    ) -> Result<(), FormatError> {
         let Some((latest, interval)) = self.latest else {
             let Some(first) = self.first.take() else {
                 self.first = Some(row);
@@ -225,7 +238,7 @@ impl Intervals {
     }
 
     /// After the last row: a file of a single row has no sample interval.
-    fn finish(&mut self) -> Result<(), FormatError> {
+    pub(crate) fn finish(&mut self) -> Result<(), FormatError> {
         match self.first.take() {
             Some(first) => Err(format_error(
                 first.0,
@@ -279,6 +292,12 @@ impl<R: BufRead> ImuCsvReader<R> {
     /// Rates or increments.
     pub fn kind(&self) -> SampleKind {
         self.layout.kind
+    }
+
+    /// Reads the rows as logged in `convention` (axes, units), converting each to body RFU, SI.
+    pub fn with_convention(mut self, convention: ImuConvention) -> Self {
+        self.layout.convention = convention;
+        self
     }
 
     /// The site and rate the comments carry.
@@ -404,6 +423,13 @@ impl<'a> ImuCsvText<'a> {
         self.metadata
     }
 
+    /// Parses the rows as logged in `convention` (axes, units), converting each to body RFU,
+    /// SI, exactly as [`ImuCsvReader::with_convention`] does.
+    pub fn with_convention(mut self, convention: ImuConvention) -> Self {
+        self.layout.convention = convention;
+        self
+    }
+
     /// Bytes after the header.
     pub fn body_bytes(&self) -> usize {
         self.body.len()
@@ -523,7 +549,7 @@ pub fn to_ns(t: f64) -> Option<u64> {
         .then_some(ns as u64)
 }
 
-fn format_error(line: usize, column: Option<&str>, message: &str) -> FormatError {
+pub(crate) fn format_error(line: usize, column: Option<&str>, message: &str) -> FormatError {
     FormatError {
         line,
         column: column.map(str::to_string),
@@ -712,7 +738,15 @@ mod tests {
 
     /// Every record and the first error of the parallel path, for `n` chunks.
     fn read_in_chunks(bytes: &[u8], n: usize) -> Result<Vec<ImuRecord>, IoError> {
-        let csv = ImuCsvText::new(bytes)?;
+        read_in_chunks_as(bytes, n, ImuConvention::default())
+    }
+
+    fn read_in_chunks_as(
+        bytes: &[u8],
+        n: usize,
+        convention: ImuConvention,
+    ) -> Result<Vec<ImuRecord>, IoError> {
+        let csv = ImuCsvText::new(bytes)?.with_convention(convention);
         let mut intervals = csv.intervals();
         let mut out = Vec::new();
         for chunk in csv.chunks(n) {
@@ -751,6 +785,34 @@ mod tests {
                     _ => panic!("{text:?} in {n} chunks: {streamed:?} vs {chunked:?}"),
                 }
             }
+        }
+    }
+
+    #[test]
+    fn a_convention_converts_every_row_once_in_both_readers() {
+        let text = b"t,gx,gy,gz,ax,ay,az\n0.01,1,2,3,0.1,0.2,1\n0.02,4,5,6,0.3,0.4,1\n0.03,NaN,5,6,0.3,0.4,1\n";
+        let convention = ImuConvention {
+            body_frame: crate::frames::BodyFrame::Frd,
+            gyro_unit: crate::io::GyroUnit::DegPerS,
+            accel_unit: crate::io::AccelUnit::G,
+        };
+        let streamed: Vec<ImuRecord> = ImuCsvReader::new(&text[..])
+            .unwrap()
+            .with_convention(convention)
+            .collect::<Result<_, _>>()
+            .unwrap();
+        let d = crate::earth::DEG;
+        let g = super::super::convention::STANDARD_GRAVITY;
+        assert_eq!(streamed[0].gyro, [2.0 * d, 1.0 * d, -3.0 * d]);
+        assert_eq!(streamed[0].accel, [0.2 * g, 0.1 * g, -g]);
+        assert!(streamed[2].gyro[1].is_nan());
+        for n in 1..=3 {
+            let chunked = read_in_chunks_as(text, n, convention).unwrap();
+            assert_eq!(
+                format!("{streamed:?}"),
+                format!("{chunked:?}"),
+                "{n} chunks"
+            );
         }
     }
 }
