@@ -2,7 +2,8 @@
 //! record a live `P/imu` stream into a recording.
 //!
 //! ```text
-//! sensor-replay play --input IMU.csv|FILE.bin [--speed 1|N|max] [--service-prefix P]
+//! sensor-replay play --input FILE [--format csv|psins|psins-imu|bin] [--body-frame rfu|frd|flu]
+//!                    [--gyro-unit rad/s|deg/s|deg/h] [--accel-unit m/s2|g] [--speed 1|N|max] [--service-prefix P]
 //! sensor-replay play --scenario NAME [--duration S] [--seed N] [--speed 1|N|max]
 //!                    [--inject nan@K,gap@K:N,...] [--from K]
 //! sensor-replay record --service-prefix P --out FILE.bin [--count N] [--duration-s S]
@@ -19,7 +20,9 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
+use sins_align::frames::BodyFrame;
 use sins_align::io::recording::Site;
+use sins_align::io::{AccelUnit, GyroUnit, ImuConvention, ImuFormat};
 use sins_align::ranges::{Range, HEIGHT_M, LATITUDE_DEG, TIME_S};
 use sins_align_client::DEFAULT_PREFIX;
 
@@ -65,9 +68,9 @@ enum Command {
 #[derive(Debug, Args)]
 #[group(id = "source", required = true, multiple = false)]
 struct SourceArgs {
-    /// IMU CSV (see `sins-align simulate`) or a recording made by `sensor-replay record`
-    /// (recognised by its magic bytes).
-    #[arg(long, value_name = "IMU.csv|FILE.bin")]
+    /// IMU file: CSV (see `sins-align simulate`), PSINS `[wm vm t]` matrix, PSINS compact log
+    /// (.imu) or a recording made by `sensor-replay record`; read as `sins-align align` reads it.
+    #[arg(long, value_name = "FILE")]
     input: Option<PathBuf>,
     /// Generate the samples with the simulator: static, sway, sway-linear, sway-heavy, or sea (a
     /// random sea state drawn from --seed, as `sins-align simulate --scenario sea` draws it).
@@ -75,10 +78,51 @@ struct SourceArgs {
     scenario: Option<String>,
 }
 
+/// How an `--input` file is laid out and logged (the flags of `sins-align align`).
+#[derive(Debug, Args)]
+struct FileArgs {
+    /// The input's format (default: detected: the recording magic is bin, a PSINS SIMU comment
+    /// or six numbers on the first data line psins-imu, another line of numbers psins, else csv).
+    #[arg(
+        long,
+        value_name = "csv|psins|psins-imu|bin",
+        conflicts_with = "scenario"
+    )]
+    format: Option<ImuFormat>,
+    /// The axes the IMU's gyro and accelerometer columns are logged in (csv, psins, psins-imu).
+    #[arg(
+        long,
+        value_name = "rfu|frd|flu",
+        conflicts_with = "scenario",
+        default_value = "rfu"
+    )]
+    body_frame: BodyFrame,
+    /// The gyro columns' unit (csv, psins); for increments the same unit times s: rad/s = rad,
+    /// deg/s = deg, deg/h = arcsec.
+    #[arg(
+        long,
+        value_name = "rad/s|deg/s|deg/h",
+        conflicts_with = "scenario",
+        default_value = "rad/s"
+    )]
+    gyro_unit: GyroUnit,
+    /// The accelerometer columns' unit (csv, psins), g = 9.80665 m/s²; for increments the same
+    /// unit times s (m/s, g·s).
+    #[arg(
+        long,
+        value_name = "m/s2|g",
+        conflicts_with = "scenario",
+        default_value = "m/s2"
+    )]
+    accel_unit: AccelUnit,
+}
+
 #[derive(Debug, Args)]
 struct PlayArgs {
     #[command(flatten)]
     source: SourceArgs,
+    #[command(flatten)]
+    file: FileArgs,
     #[arg(long, value_name = "S", requires = "scenario", value_parser = REPLAY_S.parser(),
           help = REPLAY_S.help("With --scenario: length of the run, s (default: the scenario's 600 s)"))]
     duration: Option<f64>,
@@ -159,7 +203,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Play(args) => {
             let samples = match (&args.source.input, &args.source.scenario) {
-                (Some(path), _) => source::from_file(path)?,
+                (Some(path), _) => {
+                    let convention = ImuConvention {
+                        body_frame: args.file.body_frame,
+                        gyro_unit: args.file.gyro_unit,
+                        accel_unit: args.file.accel_unit,
+                    };
+                    source::from_file(path, args.file.format, convention)?
+                }
                 (None, Some(name)) => source::from_scenario(name, args.duration, args.seed)?,
                 (None, None) => anyhow::bail!("give --input or --scenario"),
             };

@@ -209,8 +209,8 @@ pub struct PsinsImuHeader {
     pub height_m: f64,
     /// Time before the first sample, s: sample k (from 1) ends at t0 + k × interval.
     pub t0_s: f64,
-    /// Sampling interval, s (the file gives ms).
-    pub interval_s: f64,
+    /// Sampling interval, ms.
+    pub interval_ms: f64,
     /// The g the accelerometer scale factors refer to, m/s².
     pub g_mps2: f64,
     /// Gyro scale factors x y z, arcsec per count.
@@ -225,7 +225,7 @@ impl PsinsImuHeader {
         CsvMetadata {
             latitude_deg: Some(self.latitude_deg),
             height_m: Some(self.height_m),
-            rate_hz: Some(1.0 / self.interval_s),
+            rate_hz: Some(1000.0 / self.interval_ms),
         }
     }
 }
@@ -321,7 +321,7 @@ impl<R: BufRead> PsinsImuReader<R> {
             longitude_deg: s[1],
             height_m: s[2],
             t0_s: s[3],
-            interval_s: s[4] / 1000.0,
+            interval_ms: s[4],
             g_mps2: s[5],
             gyro_scale_arcsec: [f[0], f[1], f[2]],
             accel_scale_ug_s: [f[3], f[4], f[5]],
@@ -370,8 +370,9 @@ impl<R: BufRead> PsinsImuReader<R> {
             self.dither_us += v[6];
         }
         self.samples += 1;
-        let t =
-            self.header.t0_s + self.samples as f64 * self.header.interval_s + self.dither_us * 1e-6;
+        let t = self.header.t0_s
+            + self.samples as f64 * (self.header.interval_ms / 1000.0)
+            + self.dither_us * 1e-6;
         let t_ns = match to_ns(t) {
             Some(ns) if t.is_finite() => ns,
             _ => {
@@ -495,10 +496,10 @@ mod tests {
             (h.latitude_deg, h.longitude_deg, h.height_m),
             (34.0, 108.9, 380.0)
         );
-        assert_eq!((h.interval_s, h.g_mps2), (0.01, 9.79));
+        assert_eq!((h.interval_ms, h.g_mps2), (10.0, 9.79));
         let m = h.metadata();
         assert_eq!((m.latitude_deg, m.height_m), (Some(34.0), Some(380.0)));
-        assert!((m.rate_hz.unwrap() - 100.0).abs() < 1e-9);
+        assert_eq!(m.rate_hz, Some(100.0));
         let r: Vec<_> = reader.collect::<Result<_, _>>().unwrap();
         assert_eq!(r.len(), 2);
         assert_eq!(
