@@ -1,6 +1,7 @@
 //! Property-based fuzzing of the file readers (issue 5, item 2): no input makes
-//! `ImuCsvReader`, `read_truth_csv`, `read_attitude_csv` or the recording readers panic, and a
-//! malformed CSV field gives an error naming its line and column.
+//! `ImuCsvReader`, the PSINS readers (`PsinsMatrixReader`, `PsinsImuReader`), the format
+//! detection, `read_truth_csv`, `read_attitude_csv` (ENU or NED) or the recording readers panic,
+//! and a malformed CSV field gives an error naming its line and column.
 //!
 //! Three kinds of input: arbitrary bytes, arbitrary text made of CSV-like pieces (so that the
 //! readers get past the header), and valid files with one field replaced or the bytes cut or
@@ -12,11 +13,15 @@
 use std::io::Cursor;
 
 use proptest::prelude::*;
+use sins_align::frames::BodyFrame;
 use sins_align::io::recording::{
     read_attitude_recording, read_imu_recording, read_recording_header, ImuRecord,
     ImuRecordingReader, ImuRecordingWriter, RecordingHeader, Site, Stream,
 };
-use sins_align::io::{read_attitude_csv, read_truth_csv, FormatError, ImuCsvReader, IoError};
+use sins_align::io::{
+    read_attitude_csv, read_truth_csv, FormatError, ImuConvention, ImuCsvReader, ImuFormat,
+    IoError, PsinsImuReader, PsinsMatrixReader,
+};
 use sins_align::SampleKind;
 
 const IMU_HEADER: &str = "t,dtx,dty,dtz,dvx,dvy,dvz";
@@ -40,6 +45,21 @@ const ATTITUDE_COLUMNS: [&str; 9] = [
 fn read_everything(bytes: &[u8]) {
     if let Ok(reader) = ImuCsvReader::new(Cursor::new(bytes)) {
         // Bounded, although every reader ends at the end of its input.
+        for item in reader.take(100_000) {
+            if item.is_err() {
+                break;
+            }
+        }
+    }
+    let _ = ImuFormat::detect(bytes);
+    if let Ok(reader) = PsinsMatrixReader::new(Cursor::new(bytes), ImuConvention::default()) {
+        for item in reader.take(100_000) {
+            if item.is_err() {
+                break;
+            }
+        }
+    }
+    if let Ok(reader) = PsinsImuReader::new(Cursor::new(bytes), BodyFrame::Frd) {
         for item in reader.take(100_000) {
             if item.is_err() {
                 break;
@@ -75,6 +95,10 @@ fn csv_like() -> impl Strategy<Value = String> {
         Just("t,gx,gy,gz,ax,ay,az".to_owned()),
         Just(TRUTH_HEADER.to_owned()),
         Just(ATTITUDE_HEADER.to_owned()),
+        Just(sins_align::io::NED_ATTITUDE_HEADER.to_owned()),
+        Just("% PSINS-format SIMU log\n".to_owned()),
+        Just(" ".to_owned()),
+        Just("\t".to_owned()),
         Just(",".to_owned()),
         Just("\n".to_owned()),
         Just("\r\n".to_owned()),
@@ -212,6 +236,14 @@ fn read_or_name_the_line(bytes: &[u8]) -> Result<(), TestCaseError> {
         ImuCsvReader::new(Cursor::new(bytes))
             .and_then(|r| r.take(100_000).try_for_each(|s| s.map(drop))),
     )?;
+    check(
+        PsinsMatrixReader::new(Cursor::new(bytes), ImuConvention::default())
+            .and_then(|r| r.take(100_000).try_for_each(|s| s.map(drop))),
+    )?;
+    check(
+        PsinsImuReader::new(Cursor::new(bytes), BodyFrame::Rfu)
+            .and_then(|r| r.take(100_000).try_for_each(|s| s.map(drop))),
+    )?;
     check(read_truth_csv(Cursor::new(bytes)).map(drop))?;
     check(read_attitude_csv(Cursor::new(bytes)).map(drop))
 }
@@ -292,6 +324,59 @@ proptest! {
         let shown = err.to_string();
         let expected = format!("line {}, column '{}'", row + 2, IMU_COLUMNS[col]);
         prop_assert!(shown.starts_with(&expected), "{}", shown);
+    }
+
+    #[test]
+    fn a_bad_psins_field_is_named_by_line_and_column(
+        rows in 1usize..20, row in 0usize..20, col in 0usize..7, bad in bad_field(), log in prop::bool::ANY,
+    ) {
+        // As in the CSV, only the matrix's time must be a finite number to the reader.
+        prop_assume!(bad.trim().parse::<f64>().is_err() || (!log && col == 6));
+        let row = row % rows;
+        let mut text = String::new();
+        let (first_line, column) = if log {
+            // The compact log: three header lines, then integer counts.
+            text.push_str("% PSINS-format SIMU log\n0 0 0 0 0 0\n34 108 0 0 5 9.78\n1 1 1 1 1 1\n");
+            for k in 0..rows {
+                let mut f: Vec<String> = ["1", "-2", "3", "100", "200", "4900"].map(String::from).to_vec();
+                if k == row {
+                    f[col % 6] = bad.clone();
+                }
+                text.push_str(&f.join(" "));
+                text.push('\n');
+            }
+            (5, ["gx", "gy", "gz", "ax", "ay", "az"][col % 6])
+        } else {
+            // The [wm vm t] matrix after a comment line.
+            text.push_str("% [wm vm t]\n");
+            for k in 0..rows {
+                let mut f = imu_csv(rows)[k].clone();
+                f.rotate_left(1);
+                if k == row {
+                    f[col] = bad.clone();
+                }
+                text.push_str(&f.join(" "));
+                text.push('\n');
+            }
+            (2, ["wm_x", "wm_y", "wm_z", "vm_x", "vm_y", "vm_z", "t"][col])
+        };
+        let err = if log {
+            PsinsImuReader::new(Cursor::new(text.as_bytes()), BodyFrame::Rfu)
+                .unwrap()
+                .find_map(Result::err)
+        } else {
+            PsinsMatrixReader::new(Cursor::new(text.as_bytes()), ImuConvention::default())
+                .unwrap()
+                .find_map(Result::err)
+        };
+        let err = format_error(err.expect("the bad field is an error"));
+        prop_assert_eq!(err.line, row + first_line, "{}", err);
+        if bad.is_empty() {
+            // A missing field: the line has too few numbers.
+            prop_assert!(err.message.contains("numbers"), "{}", err);
+        } else {
+            prop_assert_eq!(err.column.as_deref(), Some(column), "{}", err);
+        }
     }
 
     #[test]
