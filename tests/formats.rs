@@ -502,6 +502,20 @@ fn the_ned_attitude_is_the_same_rotation_and_errors_reads_it() {
         assert!(dh.abs() < 1e-9, "{line} vs {e:?}");
         assert!((pitch - e.angles_deg[0]).abs() < 0.1 && (roll - e.angles_deg[1]).abs() < 0.1);
     }
+    // The records path (a PSINS matrix) and the staged CSV path write the same NED bytes.
+    let matrix = dir.path("frd.txt");
+    write_psins(
+        &matrix,
+        &site_comment(&scenario),
+        &logged(&samples, BodyFrame::Frd, 1.0, 1.0),
+    );
+    let matrix_ned = dir.path("matrix-ned.att.csv");
+    align(
+        &matrix,
+        &matrix_ned,
+        &["--body-frame", "frd", "--nav-frame", "ned"],
+    );
+    assert_eq!(std::fs::read_to_string(&matrix_ned).unwrap(), text);
     // `sins-align errors` takes the NED file as it takes the ENU one.
     let truth = dir.path("truth.csv");
     let rows: Vec<_> = (0..=(DURATION_S as usize * 2))

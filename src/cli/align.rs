@@ -46,7 +46,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     #[arg(long, value_name = "DEG", allow_hyphen_values = true, value_parser = LATITUDE_DEG.parser(),
-          help = LATITUDE_DEG.help("Latitude of the site, deg north; required unless the configuration or the file (a CSV comment `latitude_deg=`, a recording's header) gives it"))]
+          help = LATITUDE_DEG.help("Latitude of the site, deg north; required unless the configuration or the file (a CSV or psins comment `latitude_deg=`, a PSINS compact log's or a recording's header) gives it"))]
     latitude: Option<f64>,
     #[arg(long, value_name = "M", allow_hyphen_values = true, value_parser = HEIGHT_M.parser(),
           help = HEIGHT_M.help("Height of the site, m (default: the file's, else 0)"))]
