@@ -143,11 +143,6 @@ impl ImuConvention {
         let accel = self.body_frame.to_rfu(Vector3::from(accel) * a);
         (gyro.into(), accel.into())
     }
-
-    /// Whether this is the library's own convention (nothing to convert).
-    pub fn is_library(&self) -> bool {
-        *self == ImuConvention::default()
-    }
 }
 
 #[cfg(test)]
@@ -178,7 +173,6 @@ mod tests {
     fn the_library_convention_is_the_identity_and_frames_are_exact() {
         let gyro = [0.1, -0.25, 1e-7];
         let accel = [0.3, 0.2, 9.79];
-        assert!(ImuConvention::default().is_library());
         assert_eq!(ImuConvention::default().convert(gyro, accel), (gyro, accel));
         let frd = ImuConvention {
             body_frame: BodyFrame::Frd,
