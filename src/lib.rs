@@ -21,6 +21,8 @@
 //! - [`plausibility`]: whole-record checks (gravity magnitude and direction, attitude excursion) that
 //!   name data in g or deg/s;
 //! - [`ranges`]: the allowed range of every numeric input;
+//! - [`session`]: one alignment over a stream of records (input policy, method, plausibility,
+//!   lifecycle, restarts), as `sins-align align` and the Python package run it;
 //! - [`io`]: the IMU, attitude and truth CSV formats and binary recordings.
 
 pub mod attitude;
@@ -38,6 +40,7 @@ pub mod mechanisation;
 pub mod methods;
 pub mod plausibility;
 pub mod ranges;
+pub mod session;
 pub mod sim;
 pub mod triad;
 

@@ -4,13 +4,13 @@
 use anyhow::{bail, Context};
 use sins_align::config::AlignmentConfig;
 use sins_align::identification::{Domain, FirstVector};
-use sins_align::input::{InputPolicy, RestartCause, Verdict};
 use sins_align::io::recording::{self, ImuRecord};
 use sins_align::io::{refuse_same_file, AtomicFile};
 use sins_align::io::{AttitudeWriter, ImuCsvReader};
-use sins_align::lifecycle::{AlignState, Lifecycle};
+use sins_align::lifecycle::AlignState;
 use sins_align::ranges::{HEIGHT_M, LATITUDE_DEG, RATE_HZ, TIME_S, TN_S};
-use sins_align::{Aligner, Estimate, MethodConfig};
+use sins_align::session::Session;
+use sins_align::{Estimate, MethodConfig};
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -260,33 +260,23 @@ impl Rows {
     }
 }
 
-/// The sequential heart of `align`, record by record: the input policy, the method, the
-/// lifecycle and the choice of rows, exactly as alignd runs them on a stream.
-struct Alignment<'c> {
-    config: &'c AlignmentConfig,
-    aligner: sins_align::methods::Stages,
-    policy: InputPolicy,
-    lifecycle: Lifecycle,
+/// The sequential heart of `align`, record by record: the library's [`Session`] (the input
+/// policy, the method, the lifecycle, exactly as alignd runs them on a stream) and the choice
+/// of rows.
+struct Alignment {
+    session: Session,
     rows: Rows,
-    last: Option<(Estimate, AlignState)>,
-    /// What the plausibility monitor found in the current alignment.
-    finding: Option<sins_align::plausibility::Finding>,
 }
 
-impl<'c> Alignment<'c> {
-    fn new(config: &'c AlignmentConfig, a: &Args) -> anyhow::Result<Alignment<'c>> {
+impl Alignment {
+    fn new(config: &AlignmentConfig, a: &Args) -> anyhow::Result<Alignment> {
         Ok(Alignment {
-            config,
-            aligner: config.build()?,
-            policy: InputPolicy::new(&config.input),
-            lifecycle: Lifecycle::new(config.aligned),
+            session: Session::new(config)?,
             rows: Rows {
                 wanted: a.output.is_some(),
                 interval: a.interval,
                 next: f64::NEG_INFINITY,
             },
-            last: None,
-            finding: None,
         })
     }
 
@@ -296,53 +286,18 @@ impl<'c> Alignment<'c> {
         record: &ImuRecord,
         out: &mut impl FnMut(Line) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
-        let Verdict::Accept { sample, restart } = self.policy.check(record) else {
+        let Some(answer) = self.session.record(record)? else {
             return Ok(());
         };
-        let mut restart = restart;
-        if restart.is_none() {
-            if let Err(e) = self.aligner.push(&sample) {
-                restart = Some(RestartCause::Mechanisation(e));
-            }
+        if answer.restarted {
+            self.rows.restart();
         }
-        let estimate = match restart {
-            // As alignd: a restart before the sample rebuilds the method, which takes the sample;
-            // a sample the mechanisation refused is answered without an estimate and the new
-            // alignment starts at the next one.
-            Some(cause @ RestartCause::Mechanisation(_)) => {
-                self.restart(cause)?;
-                None
-            }
-            Some(cause) => {
-                self.restart(cause)?;
-                self.aligner
-                    .push(&sample)
-                    .with_context(|| format!("record {} at t = {} s", record.seq, sample.t))?;
-                self.aligner.estimate()
-            }
-            None => self.aligner.estimate(),
-        };
-        if let (None, Some(f)) = (self.finding, self.aligner.finding()) {
-            self.finding = Some(*f);
-            self.lifecycle.implausible();
-        }
-        let state = self.lifecycle.answer(estimate.as_ref());
-        if let Some(line) = self.rows.answer(sample.t, estimate.as_ref(), state) {
+        if let Some(line) = self
+            .rows
+            .answer(answer.t, answer.estimate.as_ref(), answer.state)
+        {
             out(line)?;
         }
-        if let Some(e) = estimate {
-            self.last = Some((e, state));
-        }
-        Ok(())
-    }
-
-    fn restart(&mut self, cause: RestartCause) -> anyhow::Result<()> {
-        self.aligner = self.config.build()?;
-        self.lifecycle.restart(cause);
-        self.rows.restart();
-        self.finding = None;
-        // The summary speaks of the alignment in force at the end of the file.
-        self.last = None;
         Ok(())
     }
 }
@@ -389,15 +344,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             staged::run(&text, &a.input, threads, &mut alignment, rows)?;
         }
     }
-    let Alignment {
-        mut policy,
-        last,
-        finding,
-        aligner,
-        ..
-    } = alignment;
-    policy.end_bursts();
-    let counters = policy.counters();
+    let mut session = alignment.session;
+    session.end_bursts();
+    let counters = session.counters();
     if counters.eventful() {
         eprintln!(
             "sins-align align: {}: {}",
@@ -412,14 +361,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             counters.summary()
         );
     }
-    let (e, state) = last.with_context(|| {
+    let (e, state) = session.last().with_context(|| {
         format!(
             "no estimate: {} holds less than the start time ({} s) of data after its last restart",
             a.input.display(),
             config.mechanisation.start_s
         )
     })?;
-    if let Some(f) = finding {
+    if let Some(f) = session.finding() {
         bail!(
             "{}: the data do not fit a moored IMU (every answer from then on is `fault`): {f}",
             a.input.display()
@@ -439,7 +388,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let angles = e.angles();
     println!(
         "method {} samples {} t {:.3} s (alignment time {:.3} s) state {}",
-        aligner.name(),
+        session.method_name(),
         counters.accepted,
         e.sample_t,
         e.t,
@@ -545,7 +494,7 @@ mod staged {
         text: &[u8],
         path: &Path,
         threads: usize,
-        alignment: &mut Alignment<'_>,
+        alignment: &mut Alignment,
         rows: Option<&mut AtomicFile>,
     ) -> anyhow::Result<()> {
         let name = path.display();
