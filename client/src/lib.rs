@@ -27,6 +27,9 @@
 //!   listener, or spins on `receive()` in [`WaitMode::BusyPoll`] for the lowest latency.
 //!   All ports use `ipc::Service` and are therefore `!Send`: create them on the thread that uses
 //!   them.
+//! * **iceoryx2's configuration** is looked up once, quietly ([`iceoryx2_config`]): no process
+//!   prints iceoryx2's "No config file was loaded" warning; a config file, where there is one,
+//!   is used as iceoryx2 uses it.
 //! * **Nodes**: `open(prefix, ..)` creates a node named [`DEFAULT_NODE_NAME`];
 //!   `open_with_node(&node, prefix, ..)` shares one caller-made node (see [`create_node`], or
 //!   build one with iceoryx2's `NodeBuilder`, e.g. with `SignalHandlingMode::Disabled` for a
@@ -146,9 +149,34 @@ pub use wire::{
 /// Node name used by the `open(..)` constructors and [`request_restart`].
 pub const DEFAULT_NODE_NAME: &str = "sins-align-client";
 
+/// iceoryx2's global configuration, loaded once, without iceoryx2's warning "No config file was
+/// loaded, a config with default values will be used".
+///
+/// The first time a process asks, iceoryx2 looks for `./config/iceoryx2.toml` (relative to the
+/// working directory), `$HOME/.config/iceoryx2/iceoryx2.toml` and `/etc/iceoryx2/iceoryx2.toml`,
+/// loads the first it finds, and warns when there is none: the usual case, since iceoryx2's
+/// defaults are what every process of this project uses. That one lookup runs here at log
+/// level Error; then the level is iceoryx2's default, Info. `IOX2_LOG_LEVEL` (trace, debug,
+/// info, warn, error, fatal) overrides both, e.g. `IOX2_LOG_LEVEL=debug` shows the lookup.
+/// A config file that exists is loaded as iceoryx2 loads it.
+///
+/// [`create_node`], and so every `open` of this crate, calls it first; a binary that reads the
+/// configuration before it makes a node calls this instead of `Config::global_config()`.
+pub fn iceoryx2_config() -> &'static Config {
+    static LOOKUP: std::sync::Once = std::sync::Once::new();
+    LOOKUP.call_once(|| {
+        set_log_level_from_env_or(LogLevel::Error);
+        Config::global_config();
+        set_log_level_from_env_or(LogLevel::Info);
+    });
+    Config::global_config()
+}
+
 /// Creates an `ipc` node named `name` (e.g. `"alignd"`, `"align-client"`) with iceoryx2's
-/// defaults, to share between several ports via their `open_with_node` constructors.
+/// defaults ([`iceoryx2_config`]), to share between several ports via their `open_with_node`
+/// constructors.
 pub fn create_node(name: &str) -> Result<Node<ipc::Service>, ClientError> {
+    iceoryx2_config();
     let node_name = NodeName::new(name).map_err(|source| ClientError::NodeName {
         node: name.to_owned(),
         source,
