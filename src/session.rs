@@ -191,3 +191,62 @@ impl Session {
         self.aligner.name()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::to_ns;
+    use crate::sim::{Scenario, Simulator};
+
+    /// 20 s of the `static` scenario with a 1 s hole after 8 s: one restart, answered once with
+    /// `fault` and no estimate, then a new alignment that starts over.
+    #[test]
+    fn a_long_gap_restarts_the_alignment_with_one_fault_answer() {
+        let mut scenario = Scenario::by_name("static").unwrap();
+        scenario.duration_s = 20.0;
+        let config = AlignmentConfig::at(scenario.latitude_deg, scenario.height_m);
+        let mut session = Session::new(&config).unwrap();
+        let mut answers = Vec::new();
+        for (k, s) in Simulator::new(&scenario, 1).unwrap().enumerate() {
+            if (1600..1800).contains(&k) {
+                continue;
+            }
+            let record = ImuRecord {
+                seq: k as u64,
+                t_ns: to_ns(s.t).unwrap(),
+                dt_ns: to_ns(s.dt).unwrap(),
+                kind: s.kind,
+                gyro: s.gyro.into(),
+                accel: s.accel.into(),
+            };
+            answers.push(session.record(&record).unwrap().unwrap());
+        }
+        let restarted: Vec<&Answer> = answers.iter().filter(|a| a.restarted).collect();
+        assert_eq!(restarted.len(), 1);
+        let at = restarted[0];
+        assert_eq!((at.state, at.estimate), (AlignState::Fault, None));
+        assert!((at.t - 9.005).abs() < 1e-9, "{}", at.t);
+        assert_eq!(session.restarts(), 1);
+        assert_eq!(session.counters().gaps, 1);
+        // Before the restart the first alignment had estimates; after it, none for 5 s.
+        let before = answers.iter().take_while(|a| !a.restarted);
+        assert!(before.clone().any(|a| a.estimate.is_some()));
+        let after: Vec<&Answer> = answers
+            .iter()
+            .skip_while(|a| !a.restarted)
+            .skip(1)
+            .collect();
+        let first = after.iter().position(|a| a.estimate.is_some()).unwrap();
+        assert!(after[..first]
+            .iter()
+            .all(|a| a.state == AlignState::Initialising));
+        assert!(
+            (after[first].t - at.t - 5.0).abs() < 0.01,
+            "{}",
+            after[first].t
+        );
+        let (last, state) = session.last().unwrap();
+        assert_eq!((last.sample_t, state), (20.0, AlignState::Coarse));
+        assert!(session.finding().is_none());
+    }
+}
