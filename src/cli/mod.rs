@@ -20,7 +20,7 @@ struct Cli {
 enum Command {
     /// Simulate a scenario: writes DIR/imu.csv, DIR/truth.csv and DIR/scenario.toml.
     Simulate(simulate::Args),
-    /// Align an IMU file (CSV or recording) and write the attitude CSV.
+    /// Align an IMU file (CSV, PSINS matrix or compact log, or recording; see README, "File formats") and write the attitude CSV.
     Align(align::Args),
     /// Print the available method names, one a line.
     Methods,
