@@ -174,9 +174,9 @@ fn serve(config: Config) -> anyhow::Result<()> {
         busy_poll = daemon.pipeline.busy_poll,
         "alignd starting"
     );
-    // Load iceoryx2's global config once, here: the stage threads would otherwise race to do
-    // it and log a misleading "Using config file" next to "No config file was loaded".
-    iceoryx2::config::Config::global_config();
+    // Load iceoryx2's global config once, here, quietly (no "No config file was loaded"
+    // warning): the stage threads would otherwise race to do it.
+    sins_align_client::iceoryx2_config();
     clean_up_dead_nodes()?;
     pipeline::run(
         &settings,
