@@ -124,6 +124,12 @@ pub struct AxisSnapshot {
     /// Scale of `p`: the innovation variance for RLS and Λ for the adaptive law (whose P is relative to
     /// them), 1 for the disturbance model and Sage–Husa (whose P is absolute).
     pub noise_var: f64,
+    /// Σ e_k² / S_k over the measurement updates so far: each innovation squared over the variance the
+    /// model predicted for it (S_k = H P⁻ Hᵀ + R, in the units of `p` before `noise_var`). Its mean
+    /// is 1 when the data fit the model (a χ² per degree of freedom).
+    pub nis_sum: f64,
+    /// Measurement updates so far (the degrees of freedom of `nis_sum`).
+    pub updates: u64,
 }
 
 impl AxisSnapshot {
@@ -160,6 +166,8 @@ pub struct AxisFilter {
     k: u64,
     /// b^k, for the fading-memory weight.
     fading_pow: f64,
+    /// Σ e_k² / S_k, the normalised innovations squared.
+    nis_sum: f64,
     /// Disturbance: domain and the per-axis process noise densities (tilt, VRW), and the sway band.
     disturbance: Option<(Domain, f64, f64, Option<SwayBand>)>,
     last_t: f64,
@@ -187,6 +195,7 @@ impl AxisFilter {
             innovation_var: 0.0,
             k: 0,
             fading_pow: 1.0,
+            nis_sum: 0.0,
             disturbance: None,
             last_t: 0.0,
         }
@@ -328,6 +337,7 @@ impl AxisFilter {
             self.lambda = (self.lambda + (e * e - s - self.lambda) / self.k as f64).max(r_min);
         }
         let denom = s + self.lambda;
+        self.nis_sum += e * e / denom;
         for a in 0..dim {
             self.x[a] += ph[a] / denom * e;
         }
@@ -370,6 +380,8 @@ impl AxisFilter {
             x,
             p,
             noise_var,
+            nis_sum: self.nis_sum,
+            updates: self.k,
         }
     }
 }
@@ -429,6 +441,23 @@ mod tests {
         let s = f.snapshot();
         assert!((s.x[0] - 5.0).abs() < 1e-3);
         assert!((s.noise_var - 0.01).abs() < 2e-3, "{}", s.noise_var);
+    }
+
+    /// The normalised innovations squared average 1 when R is the data's variance, and scale with
+    /// the ratio of the actual variance to R otherwise.
+    #[test]
+    fn normalised_innovations_measure_the_fit() {
+        let mean_nis = |amplitude: f64| {
+            let mut f = AxisFilter::new(1, &[1e3; MAX_PARAMS], NoiseLaw::Fixed { r: 0.01 });
+            for k in 0..5000 {
+                let noise = if k % 2 == 0 { amplitude } else { -amplitude };
+                f.update(k as f64, &[1.0, 0.0, 0.0, 0.0, 0.0], 5.0 + noise);
+            }
+            let s = f.snapshot();
+            s.nis_sum / s.updates as f64
+        };
+        assert!((mean_nis(0.1) - 1.0).abs() < 0.01, "{}", mean_nis(0.1));
+        assert!((mean_nis(0.3) - 9.0).abs() < 0.1, "{}", mean_nis(0.3));
     }
 
     /// With the disturbance model, noise-free data still give the exact parameter.
