@@ -14,7 +14,7 @@ use documented::DocumentedFields;
 
 use crate::earth::{Earth, DPH, DPSH, UG, UGPSHZ};
 use crate::input::InputConfig;
-use crate::lifecycle::AlignedPolicy;
+use crate::lifecycle::{AlignedPolicy, AlignedRule};
 use crate::methods::{Context, MethodConfig, MethodError, SensorBiases, SensorNoise, Stages};
 use crate::plausibility::{Monitor, PlausibilityConfig};
 use crate::ranges::{self, Range, RangeError};
@@ -208,7 +208,7 @@ pub struct AlignmentConfig {
     pub mechanisation: MechanisationConfig,
     /// Alignment method (--method) and its own keys; see `sins-align methods`.
     pub method: MethodConfig,
-    /// State `aligned` after after_s seconds of alignment, or once the yaw 1-sigma is below yaw_sigma_deg (0 = off).
+    /// State `aligned` once every 1-sigma is within sigma_factor of what the site allows (rls, akf, pkf), after after_s seconds whatever the sigma, or once the yaw 1-sigma is below yaw_sigma_deg (0 = off).
     pub aligned: AlignedPolicy,
     /// Which IMU records are accepted and how gaps are handled; rejections are counted by reason.
     pub input: InputConfig,
@@ -283,6 +283,11 @@ impl AlignmentConfig {
         })
     }
 
+    /// The `[aligned]` policy at the configured site and sensor, for the configured method.
+    pub fn aligned_rule(&self) -> Result<AlignedRule, ConfigError> {
+        Ok(self.aligned.at(&self.context()?, &self.method))
+    }
+
     /// Checks every value, then builds the method's stages, with the plausibility monitor.
     pub fn build(&self) -> Result<Stages, ConfigError> {
         self.validate()?;
@@ -313,6 +318,11 @@ impl AlignmentConfig {
             &YAW_SIGMA_DEG,
             self.aligned.yaw_sigma_deg,
         )?;
+        check(
+            "aligned.sigma_factor",
+            &SIGMA_FACTOR,
+            self.aligned.sigma_factor,
+        )?;
         self.method.build(&ctx)?;
         Ok(())
     }
@@ -342,6 +352,14 @@ static YAW_SIGMA_DEG: Range = Range {
     min: 0.0,
     max: 180.0,
     unit: "deg",
+};
+
+/// The σ rule's factor: 0 (off), or at least 1 (no honest σ falls below what the site allows).
+static SIGMA_FACTOR: Range = Range {
+    what: "sigma factor",
+    min: 0.0,
+    max: 1000.0,
+    unit: "x the site's 1-sigma",
 };
 
 fn check(key: &str, range: &Range, value: f64) -> Result<f64, ConfigError> {

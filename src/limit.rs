@@ -2,6 +2,7 @@
 
 use crate::attitude::{euler_error, euler_to_dcm, skew, Euler};
 use crate::earth::{Earth, OMEGA_IE};
+use crate::methods::{noise_floor, SensorBiases, SensorNoise};
 use crate::sim::SensorErrors;
 use nalgebra::{Matrix3, Vector3};
 
@@ -83,6 +84,21 @@ pub fn bias_sigma(earth: &Earth, gyro: f64, accel: f64, c_b_to_n: &Matrix3<f64>)
     });
     let cov = jacobian * cov_phi * jacobian.transpose();
     Vector3::from_fn(|i, _| cov[(i, i)].max(0.0).sqrt())
+}
+
+/// What the site allows a sensor of this specification: the 1σ [pitch, roll, yaw] (rad) of an ideal
+/// stationary alignment after `t` s at attitude `c_b_to_n`, i.e. the bias specification's share
+/// ([`bias_sigma`], eq. 24) and the white-noise floor (eq. 25), root-sum-square. It is `limit_rms`
+/// with the biases known only by their 1σ: the σ no method's honest σ can fall below.
+pub fn sigma_limit(
+    earth: &Earth,
+    noise: &SensorNoise,
+    biases: &SensorBiases,
+    c_b_to_n: &Matrix3<f64>,
+    t: f64,
+) -> Vector3<f64> {
+    let bias = bias_sigma(earth, biases.gyro, biases.accel, c_b_to_n);
+    bias.zip_map(&noise_floor(earth, noise, t), f64::hypot)
 }
 
 #[cfg(test)]

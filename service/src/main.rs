@@ -155,7 +155,7 @@ fn serve(config: Config) -> anyhow::Result<()> {
     let publish = publish::Settings {
         prefix: prefix.clone(),
         method: method.to_owned(),
-        policy: alignment.aligned,
+        policy: alignment.aligned_rule()?,
         record: daemon.record.attitude.clone(),
         site: Site {
             latitude_deg,

@@ -17,7 +17,7 @@ use sins_align::io::recording::{
     AttitudeRecord, AttitudeRecordingWriter, RecordingHeader, Site, Stream,
 };
 use sins_align::io::AtomicFile;
-use sins_align::lifecycle::{AlignedPolicy, Lifecycle};
+use sins_align::lifecycle::{AlignedRule, Lifecycle};
 use sins_align_client::{
     create_node, monotonic_ns, AlignState, AlignStatus, AttitudePublisher, AttitudeSample,
     ClientError, StatusPublisher,
@@ -39,7 +39,7 @@ pub struct Answerer {
 
 impl Answerer {
     /// Answers for `method` (at most 16 ASCII characters) under `policy`.
-    pub fn new(method: &str, policy: AlignedPolicy) -> anyhow::Result<Answerer> {
+    pub fn new(method: &str, policy: AlignedRule) -> anyhow::Result<Answerer> {
         let mut template = AttitudeSample::default();
         template.set_method(method)?;
         Ok(Answerer {
@@ -208,8 +208,8 @@ pub struct Settings {
     pub prefix: String,
     /// Method name, for the answers.
     pub method: String,
-    /// When the alignment counts as done.
-    pub policy: AlignedPolicy,
+    /// When the alignment counts as done, at the site.
+    pub policy: AlignedRule,
     /// Attitude recording to write, if any.
     pub record: Option<PathBuf>,
     /// Site, for the recording header.
@@ -417,7 +417,15 @@ mod tests {
     use crate::pipeline::SampleId;
     use nalgebra::{Matrix3, Vector3};
     use sins_align::attitude::euler_to_dcm;
-    use sins_align::Estimate;
+    use sins_align::lifecycle::AlignedPolicy;
+    use sins_align::{AlignmentConfig, Estimate};
+
+    /// `policy` at 34° N with the default sensor and method.
+    fn rule(policy: AlignedPolicy) -> AlignedRule {
+        let mut config = AlignmentConfig::at(34.0, 0.0);
+        config.aligned = policy;
+        config.aligned_rule().unwrap()
+    }
 
     fn solved(seq: u64, t: f64, estimate: Option<Estimate>) -> Solved {
         Solved {
@@ -445,7 +453,7 @@ mod tests {
 
     #[test]
     fn answers_echo_the_imu_sample_and_are_nan_before_the_first_estimate() {
-        let mut a = Answerer::new("pkf", AlignedPolicy::default()).unwrap();
+        let mut a = Answerer::new("pkf", rule(AlignedPolicy::default())).unwrap();
         let first = a.answer(&solved(7, 0.005, None));
         assert_eq!(
             (first.imu_seq, first.imu_t_ns, first.imu_send_ns),
@@ -469,8 +477,9 @@ mod tests {
         let policy = AlignedPolicy {
             after_s: 300.0,
             yaw_sigma_deg: 0.5,
+            ..AlignedPolicy::default()
         };
-        let mut a = Answerer::new("pkf", policy).unwrap();
+        let mut a = Answerer::new("pkf", rule(policy)).unwrap();
         assert_eq!(
             a.answer(&solved(0, 10.0, Some(estimate(10.0, 1.0))))
                 .state(),
@@ -501,7 +510,7 @@ mod tests {
 
     #[test]
     fn a_gap_restart_answers_fault_once_then_initialising() {
-        let mut a = Answerer::new("trad", AlignedPolicy::default()).unwrap();
+        let mut a = Answerer::new("trad", rule(AlignedPolicy::default())).unwrap();
         a.answer(&solved(0, 10.0, Some(estimate(10.0, 1.0))));
         a.restart(RestartCause::Gap { missing: 50 });
         assert_eq!(a.state(), AlignState::Fault);
@@ -524,7 +533,7 @@ mod tests {
         stats.record_latency(0, 5_000); // unstamped
         stats.record_latency(9_000, 5_000); // clocks disagree
         stats.published = 100;
-        let a = Answerer::new("pkf", AlignedPolicy::default()).unwrap();
+        let a = Answerer::new("pkf", rule(AlignedPolicy::default())).unwrap();
         let status = stats.status(&Counters::default(), &a, &Load::default());
         assert_eq!(status.latency_count, 100);
         assert_eq!(status.published, 100);
@@ -552,7 +561,7 @@ mod tests {
 
     #[test]
     fn recording_records_mirror_the_wire_sample() {
-        let mut a = Answerer::new("pkf", AlignedPolicy::default()).unwrap();
+        let mut a = Answerer::new("pkf", rule(AlignedPolicy::default())).unwrap();
         let answer = a.answer(&solved(3, 10.0, Some(estimate(10.0, 1.0))));
         let record = attitude_record(17, &answer, a.state());
         assert_eq!(record.seq, 17);

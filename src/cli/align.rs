@@ -279,7 +279,7 @@ impl<'c> Alignment<'c> {
             config,
             aligner: config.build()?,
             policy: InputPolicy::new(&config.input),
-            lifecycle: Lifecycle::new(config.aligned),
+            lifecycle: Lifecycle::new(config.aligned_rule()?),
             rows: Rows {
                 wanted: a.output.is_some(),
                 interval: a.interval,
