@@ -5,7 +5,8 @@
 //! Their 1σ per angle (docs/sigma.md) is the root-sum-square of
 //! - the filters' formal σ ([`reconstruct`]; for the fused heading, the level from the first vector's
 //!   own covariance), which for the absolute-covariance filter (`pkf`) grows with the data misfit
-//!   ([`scaled_by_fit`]: the pooled normalised innovations of the three axes); the relative-covariance
+//!   ([`scaled_by_fit`]: the pooled normalised innovations of the three axes, [`fit_factor`], and for
+//!   the heading also the fusion's residual, [`fusion_variance_factor`]); the relative-covariance
 //!   laws (`rls`, `akf`) are scaled by their innovation variance already;
 //! - what the sensor's bias specification puts into any stationary alignment at the site
 //!   ([`crate::limit::bias_sigma`], docs/alignment.md eq. 24).
@@ -17,7 +18,7 @@ use crate::identification::{
     fuse_axes, reconstruct, AxisSnapshot, Disturbance, FirstVector, Fused, Model, NoiseLaw,
 };
 use crate::mechanisation::Epoch;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
 
 /// Model, filter law and reconstruction of one identification method.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -119,7 +120,14 @@ impl Solver for Identified {
                 arw: d.arw,
                 vrw: d.vrw,
             };
-            sigma = scaled_by_fit(&sigma, &noise_floor(&self.earth, &noise, epoch.t), axes);
+            let innovations = fit_factor(axes);
+            // The heading also answers to the fusion's own misfit (the three axes against one rotation).
+            let fusion = match &self.fused {
+                Some(f) if c.fused => fusion_variance_factor(&c.model, &self.earth, axes, f)?,
+                _ => 1.0,
+            };
+            let factor = Vector3::new(innovations, innovations, innovations.max(fusion));
+            sigma = scaled_by_fit(&sigma, &noise_floor(&self.earth, &noise, epoch.t), &factor);
         }
         let mut estimate = estimate_from(&self.earth, epoch, &c_b0_to_i0, sigma);
         let b = &self.biases;
@@ -142,21 +150,60 @@ pub fn fit_factor(axes: &[AxisSnapshot; 3]) -> f64 {
     (nis / n as f64).max(1.0)
 }
 
-/// The filter's formal 1σ per angle with the part the data misfit inflates scaled by
-/// [`fit_factor`]: σ² = min(σ_f², floor²) + c · max(σ_f² − floor², 0). The share up to the white-noise
-/// floor (eq. 25: what the sensor's own random walks leave, carried by the tilt states from the sensor
-/// specification) is kept as it is; the rest of the formal variance comes from the measurement and
-/// sway model (R, the sway band, the prior) and grows with the misfit.
+/// The filter's formal 1σ per angle with the part the data misfit inflates scaled by `factor` (per
+/// angle, ≥ 1): σ² = min(σ_f², floor²) + factor · max(σ_f² − floor², 0). The share up to the
+/// white-noise floor (eq. 25: what the sensor's own random walks leave, carried by the tilt states
+/// from the sensor specification) is kept as it is; the rest of the formal variance comes from the
+/// measurement and sway model (R, the sway band, the prior) and grows with the misfit.
 pub fn scaled_by_fit(
     formal: &Vector3<f64>,
     floor: &Vector3<f64>,
-    axes: &[AxisSnapshot; 3],
+    factor: &Vector3<f64>,
 ) -> Vector3<f64> {
-    let c = fit_factor(axes);
-    formal.zip_map(floor, |s, f| {
-        let (s2, f2) = (s * s, f * f);
-        (s2.min(f2) + c * (s2 - f2).max(0.0)).sqrt()
+    Vector3::from_fn(|i, _| {
+        let (s2, f2) = (formal[i] * formal[i], floor[i] * floor[i]);
+        (s2.min(f2) + factor[i] * (s2 - f2).max(0.0)).sqrt()
     })
+}
+
+/// The a-posteriori variance factor of the rotation-constrained fusion, never below 1: the weighted
+/// residual of the three axes' Earth-rotation parameters against the fused rotation of the basis's i0
+/// vectors (the heading and up columns' free lengths refitted, linear given the rotation), per degree
+/// of freedom (9 values, 3 + 2 fitted: 4). Its covariance is that of a least-squares fit, which scales
+/// with this factor when the axes disagree with one rotation more than their covariances allow.
+/// `None` when a covariance is singular (the fusion would have failed too).
+pub fn fusion_variance_factor(
+    model: &Model,
+    earth: &Earth,
+    axes: &[AxisSnapshot; 3],
+    fused: &Fused,
+) -> Option<f64> {
+    /// Degrees of freedom: 3 parameters per axis, less the rotation and the two free lengths.
+    const DOF: f64 = 4.0;
+    let a = model.rotation_coefficients(earth)?;
+    let mut normal = Matrix2::zeros();
+    let mut rhs = Vector2::zeros();
+    let mut parts = Vec::with_capacity(3);
+    for (i, s) in axes.iter().enumerate() {
+        let w = Matrix3::from_fn(|r, k| s.p[r][k] * s.noise_var).try_inverse()?;
+        let row: Vector3<f64> = fused.c_i0_to_b0.row(i).transpose();
+        // Axis i's model: x_ij = λ_j (C a_j)_i with λ_0 = 1 and λ_1, λ_2 free.
+        let g = Vector3::from_fn(|j, _| row.dot(&a.column(j)));
+        let x = Vector3::new(s.x[0] - g[0], s.x[1], s.x[2]);
+        let m = Matrix3x2::new(0.0, 0.0, g[1], 0.0, 0.0, g[2]);
+        normal += m.transpose() * w * m;
+        rhs += m.transpose() * w * x;
+        parts.push((w, x, m));
+    }
+    let lengths = normal.try_inverse()? * rhs;
+    let chi2: f64 = parts
+        .iter()
+        .map(|(w, x, m)| {
+            let r = x - m * lengths;
+            (r.transpose() * w * r)[0]
+        })
+        .sum();
+    Some((chi2 / DOF).max(1.0))
 }
 
 /// The 1σ tilt of the first reconstructed vector o1 = X·w1 in b0 about the b0 right and forward axes
@@ -176,4 +223,50 @@ fn first_vector_tilt_sigma(
     let m = skew(&u) / o1.norm();
     let cov = m * Matrix3::from_diagonal(&var) * m.transpose();
     Some([cov[(0, 0)].max(0.0).sqrt(), cov[(1, 1)].max(0.0).sqrt()])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::identification::MAX_PARAMS;
+
+    fn axis(nis_sum: f64, updates: u64) -> AxisSnapshot {
+        AxisSnapshot {
+            n: 1,
+            x: [0.0; MAX_PARAMS],
+            p: [[0.0; MAX_PARAMS]; MAX_PARAMS],
+            noise_var: 1.0,
+            nis_sum,
+            updates,
+        }
+    }
+
+    /// The pooled χ² per degree of freedom of the three axes, never below 1.
+    #[test]
+    fn the_fit_factor_pools_the_axes_and_keeps_the_model_where_the_data_fit_better() {
+        assert_eq!(
+            fit_factor(&[axis(40.0, 10), axis(10.0, 10), axis(10.0, 10)]),
+            2.0
+        );
+        assert_eq!(
+            fit_factor(&[axis(1.0, 10), axis(2.0, 10), axis(3.0, 10)]),
+            1.0
+        );
+        assert_eq!(fit_factor(&[axis(0.0, 0), axis(0.0, 0), axis(0.0, 0)]), 1.0);
+    }
+
+    /// Only the formal variance above the noise floor grows with the factor.
+    #[test]
+    fn the_share_up_to_the_noise_floor_is_kept() {
+        let formal = Vector3::new(5.0, 2.0, 1.0);
+        let floor = Vector3::new(3.0, 3.0, 3.0);
+        let s = scaled_by_fit(&formal, &floor, &Vector3::new(4.0, 4.0, 4.0));
+        assert!((s[0] - (9.0f64 + 4.0 * 16.0).sqrt()).abs() < 1e-12);
+        assert_eq!(s[1], 2.0);
+        assert_eq!(s[2], 1.0);
+        assert_eq!(
+            scaled_by_fit(&formal, &floor, &Vector3::repeat(1.0)),
+            formal
+        );
+    }
 }
