@@ -94,7 +94,7 @@ impl Session {
             config: config.clone(),
             aligner: config.build()?,
             policy: InputPolicy::new(&config.input),
-            lifecycle: Lifecycle::new(config.aligned),
+            lifecycle: Lifecycle::new(config.aligned_rule()?),
             last: None,
             finding: None,
         })

@@ -75,7 +75,7 @@ pub struct Args {
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=5))]
     subsamples: Option<u8>,
     #[arg(long, value_parser = TIME_S.parser(),
-          help = TIME_S.help("Declare `aligned` after this alignment time, s (default 300)"))]
+          help = TIME_S.help("Declare `aligned` after this alignment time, s (default 600; the σ rule of [aligned] sigma_factor usually aligns sooner)"))]
     aligned_after: Option<f64>,
     /// `trad` and `oba`: fit apparent velocities or apparent positions.
     #[arg(long, value_enum)]

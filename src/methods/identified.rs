@@ -2,16 +2,23 @@
 //! `rls`, `akf` and `pkf` (each in its own file, with its own configuration) are configurations of
 //! this one solver.
 //!
-//! Their 1σ per angle is the root-sum-square of the filters' formal σ ([`reconstruct`]) and of what
-//! the sensor's bias specification puts into any stationary alignment at the site
-//! ([`crate::limit::bias_sigma`], docs/alignment.md eq. 24), so that it covers the actual error.
+//! Their 1σ per angle (docs/sigma.md) is the root-sum-square of
+//! - the filters' formal σ ([`reconstruct`]; for the fused heading, the level from the first vector's
+//!   own covariance), which for the absolute-covariance filter (`pkf`) grows with the data misfit
+//!   ([`scaled_by_fit`]: the pooled normalised innovations of the three axes, [`fit_factor`], and for
+//!   the heading also the fusion's residual, [`fusion_variance_factor`]); the relative-covariance
+//!   laws (`rls`, `akf`) are scaled by their innovation variance already;
+//! - what the sensor's bias specification puts into any stationary alignment at the site
+//!   ([`crate::limit::bias_sigma`], docs/alignment.md eq. 24).
 
-use super::{estimate_from, Estimate, SensorBiases, Solver};
+use super::{estimate_from, noise_floor, Estimate, SensorBiases, SensorNoise, Solver};
+use crate::attitude::skew;
 use crate::earth::Earth;
 use crate::identification::{
     fuse_axes, reconstruct, AxisSnapshot, Disturbance, FirstVector, Fused, Model, NoiseLaw,
 };
 use crate::mechanisation::Epoch;
+use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
 
 /// Model, filter law and reconstruction of one identification method.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -89,22 +96,177 @@ impl Solver for Identified {
         if epoch.t < self.start_s {
             return None;
         }
-        let (c, sigma) = reconstruct(
-            &self.config.model,
+        let c = &self.config;
+        let (c_b0_to_i0, mut sigma) = reconstruct(
+            &c.model,
             &self.earth,
             axes,
             epoch.t,
-            self.config.first,
-            if self.config.fused {
+            c.first,
+            if c.fused {
                 Some(self.fused.as_ref()?)
             } else {
                 None
             },
         )?;
-        let mut estimate = estimate_from(&self.earth, epoch, &c, sigma);
+        if c.fused {
+            // The level comes from the first vector alone: its σ is that vector's, not the fusion's.
+            let level = first_vector_tilt_sigma(&c.model, &self.earth, axes, epoch.t, c.first)?;
+            sigma[0] = level[0];
+            sigma[1] = level[1];
+        }
+        if let Some(d) = &c.disturbance {
+            let noise = SensorNoise {
+                arw: d.arw,
+                vrw: d.vrw,
+            };
+            let innovations = fit_factor(axes);
+            // The heading also answers to the fusion's own misfit (the three axes against one rotation).
+            let fusion = match &self.fused {
+                Some(f) if c.fused => fusion_variance_factor(&c.model, &self.earth, axes, f)?,
+                _ => 1.0,
+            };
+            let factor = Vector3::new(innovations, innovations, innovations.max(fusion));
+            sigma = scaled_by_fit(&sigma, &noise_floor(&self.earth, &noise, epoch.t), &factor);
+        }
+        let mut estimate = estimate_from(&self.earth, epoch, &c_b0_to_i0, sigma);
         let b = &self.biases;
         let bias = crate::limit::bias_sigma(&self.earth, b.gyro, b.accel, &estimate.c_b_to_n);
         estimate.sigma = estimate.sigma.zip_map(&bias, f64::hypot);
         Some(estimate)
+    }
+}
+
+/// How badly the data fit the three axes' model: the pooled mean of the normalised innovations
+/// squared, Σ_i Σ_k e_ik² / S_ik over Σ_i n_i (a χ² per degree of freedom, 1 when the model is
+/// right), never below 1: the model's own claim (the sensor's noise, the configured sway and R) is
+/// kept where the data fit it better, since a χ² of few degrees of freedom cannot vouch for less.
+pub fn fit_factor(axes: &[AxisSnapshot; 3]) -> f64 {
+    let n: u64 = axes.iter().map(|a| a.updates).sum();
+    let nis: f64 = axes.iter().map(|a| a.nis_sum).sum();
+    if n == 0 {
+        return 1.0;
+    }
+    (nis / n as f64).max(1.0)
+}
+
+/// The filter's formal 1σ per angle with the part the data misfit inflates scaled by `factor` (per
+/// angle, ≥ 1): σ² = min(σ_f², floor²) + factor · max(σ_f² − floor², 0). The share up to the
+/// white-noise floor (eq. 25: what the sensor's own random walks leave, carried by the tilt states
+/// from the sensor specification) is kept as it is; the rest of the formal variance comes from the
+/// measurement and sway model (R, the sway band, the prior) and grows with the misfit.
+pub fn scaled_by_fit(
+    formal: &Vector3<f64>,
+    floor: &Vector3<f64>,
+    factor: &Vector3<f64>,
+) -> Vector3<f64> {
+    Vector3::from_fn(|i, _| {
+        let (s2, f2) = (formal[i] * formal[i], floor[i] * floor[i]);
+        (s2.min(f2) + factor[i] * (s2 - f2).max(0.0)).sqrt()
+    })
+}
+
+/// The a-posteriori variance factor of the rotation-constrained fusion, never below 1: the weighted
+/// residual of the three axes' Earth-rotation parameters against the fused rotation of the basis's i0
+/// vectors (the heading and up columns' free lengths refitted, linear given the rotation), per degree
+/// of freedom (9 values, 3 + 2 fitted: 4). Its covariance is that of a least-squares fit, which scales
+/// with this factor when the axes disagree with one rotation more than their covariances allow.
+/// `None` when a covariance is singular (the fusion would have failed too).
+pub fn fusion_variance_factor(
+    model: &Model,
+    earth: &Earth,
+    axes: &[AxisSnapshot; 3],
+    fused: &Fused,
+) -> Option<f64> {
+    /// Degrees of freedom: 3 parameters per axis, less the rotation and the two free lengths.
+    const DOF: f64 = 4.0;
+    let a = model.rotation_coefficients(earth)?;
+    let mut normal = Matrix2::zeros();
+    let mut rhs = Vector2::zeros();
+    let mut parts = Vec::with_capacity(3);
+    for (i, s) in axes.iter().enumerate() {
+        let w = Matrix3::from_fn(|r, k| s.p[r][k] * s.noise_var).try_inverse()?;
+        let row: Vector3<f64> = fused.c_i0_to_b0.row(i).transpose();
+        // Axis i's model: x_ij = λ_j (C a_j)_i with λ_0 = 1 and λ_1, λ_2 free.
+        let g = Vector3::from_fn(|j, _| row.dot(&a.column(j)));
+        let x = Vector3::new(s.x[0] - g[0], s.x[1], s.x[2]);
+        let m = Matrix3x2::new(0.0, 0.0, g[1], 0.0, 0.0, g[2]);
+        normal += m.transpose() * w * m;
+        rhs += m.transpose() * w * x;
+        parts.push((w, x, m));
+    }
+    let lengths = normal.try_inverse()? * rhs;
+    let chi2: f64 = parts
+        .iter()
+        .map(|(w, x, m)| {
+            let r = x - m * lengths;
+            (r.transpose() * w * r)[0]
+        })
+        .sum();
+    Some((chi2 / DOF).max(1.0))
+}
+
+/// The 1σ tilt of the first reconstructed vector o1 = X·w1 in b0 about the b0 right and forward axes
+/// (rad): the three axes are independent, var(o1)_i = w1ᵀ P_i w1, and a change δo1 tilts the unit
+/// vector u = o1/|o1| by u × δo1 / |o1|.
+fn first_vector_tilt_sigma(
+    model: &Model,
+    earth: &Earth,
+    axes: &[AxisSnapshot; 3],
+    t: f64,
+    first: FirstVector,
+) -> Option<[f64; 2]> {
+    let w1 = model.pairs(earth, t, first).w1;
+    let o1 = Vector3::from_fn(|i, _| axes[i].dot_x(&w1));
+    let var = Vector3::from_fn(|i, _| axes[i].quadratic_form(&w1));
+    let u = o1.try_normalize(0.0)?;
+    let m = skew(&u) / o1.norm();
+    let cov = m * Matrix3::from_diagonal(&var) * m.transpose();
+    Some([cov[(0, 0)].max(0.0).sqrt(), cov[(1, 1)].max(0.0).sqrt()])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::identification::MAX_PARAMS;
+
+    fn axis(nis_sum: f64, updates: u64) -> AxisSnapshot {
+        AxisSnapshot {
+            n: 1,
+            x: [0.0; MAX_PARAMS],
+            p: [[0.0; MAX_PARAMS]; MAX_PARAMS],
+            noise_var: 1.0,
+            nis_sum,
+            updates,
+        }
+    }
+
+    /// The pooled χ² per degree of freedom of the three axes, never below 1.
+    #[test]
+    fn the_fit_factor_pools_the_axes_and_keeps_the_model_where_the_data_fit_better() {
+        assert_eq!(
+            fit_factor(&[axis(40.0, 10), axis(10.0, 10), axis(10.0, 10)]),
+            2.0
+        );
+        assert_eq!(
+            fit_factor(&[axis(1.0, 10), axis(2.0, 10), axis(3.0, 10)]),
+            1.0
+        );
+        assert_eq!(fit_factor(&[axis(0.0, 0), axis(0.0, 0), axis(0.0, 0)]), 1.0);
+    }
+
+    /// Only the formal variance above the noise floor grows with the factor.
+    #[test]
+    fn the_share_up_to_the_noise_floor_is_kept() {
+        let formal = Vector3::new(5.0, 2.0, 1.0);
+        let floor = Vector3::new(3.0, 3.0, 3.0);
+        let s = scaled_by_fit(&formal, &floor, &Vector3::new(4.0, 4.0, 4.0));
+        assert!((s[0] - (9.0f64 + 4.0 * 16.0).sqrt()).abs() < 1e-12);
+        assert_eq!(s[1], 2.0);
+        assert_eq!(s[2], 1.0);
+        assert_eq!(
+            scaled_by_fit(&formal, &floor, &Vector3::repeat(1.0)),
+            formal
+        );
     }
 }
