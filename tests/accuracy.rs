@@ -150,11 +150,11 @@ fn pkf_suppresses_linear_sway() {
     );
 }
 
-/// The sway band (a band-pass disturbance state per axis) is what keeps `pkf` near the limit early
-/// under heavy linear sway: at 120 s on `sway-heavy` (seeds 1–4) it cuts the mean yaw error by more than
-/// half against the same filter without it.
+/// The sway lines identified from the data (tuned oscillators per axis) are what keep `pkf` near the
+/// limit early under heavy linear sway: at 120 s on `sway-heavy` (seeds 1–4) they cut the mean yaw
+/// error by more than half against the same filter without them.
 #[test]
-fn sway_band_suppresses_the_latest_oscillation() {
+fn sway_lines_suppress_the_oscillation() {
     let sc = Scenario::by_name("sway-heavy").unwrap();
     let mean_abs_yaw = |pkf: PkfConfig| {
         (1..=4)
@@ -174,11 +174,11 @@ fn sway_band_suppresses_the_latest_oscillation() {
     };
     let with = mean_abs_yaw(PkfConfig::default());
     let without = mean_abs_yaw(PkfConfig {
-        sway: None,
+        sway_window_s: 0.0,
         ..PkfConfig::default()
     });
     assert!(
         with < 0.5 * without,
-        "with the sway band {with}″, without {without}″"
+        "with the sway lines {with}″, without {without}″"
     );
 }

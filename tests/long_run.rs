@@ -1,21 +1,28 @@
 //! Long runs (issue 12): one hour of 200 Hz data. Run with `cargo test --release --test long_run`.
 //!
-//! `trad` keeps a decimated history (bounded memory) and interpolates V^{b0} at t2/2: over an
-//! hour of noisy `sway` its attitude equals the full-history TRIAD within a tenth of its σ.
+//! Over an hour the gyro bias is no longer small: C_b^{b0} drifts by ε·t (62″ at 1 h for 0.01 °/h on
+//! each axis), and the part of it about the vertical is invisible to gravity, so an i0 heading can
+//! carry some of it (docs/alignment.md §13). These tests hold `pkf` to the limit of eq. 24 plus at
+//! most that vertical drift, |ε_U|·t, for two bias sign patterns.
 
-use sins_align::attitude::euler_error;
-use sins_align::earth::ARCSEC;
+use sins_align::attitude::{euler_error, euler_to_dcm};
+use sins_align::earth::{Earth, ARCSEC};
+use sins_align::evaluation::{evaluate_run, Stats};
 use sins_align::identification::{AxisSnapshot, Domain};
+use sins_align::limit::limit;
 use sins_align::mechanisation::Mechanisation;
-use sins_align::methods::{noise_floor, Context, Solver, Traditional};
+use sins_align::methods::{noise_floor, Context, MethodConfig, Solver, Traditional};
 use sins_align::sim::{Scenario, Simulator};
 use sins_align::triad::triad;
 use sins_align::AlignmentConfig;
 
 const HOUR: f64 = 3600.0;
 
-fn scenario(name: &str) -> Scenario {
+fn scenario(name: &str, bias_only: bool) -> Scenario {
     let mut sc = Scenario::by_name(name).unwrap();
+    if bias_only {
+        sc = sc.bias_only();
+    }
     sc.duration_s = HOUR;
     sc
 }
@@ -26,11 +33,71 @@ fn context(s: &Scenario) -> Context {
         .unwrap()
 }
 
+/// At `t` (arcsec): the yaw bias limit of eq. 24, the vertical gyro drift |ε_U|·t (ε_U: the gyro
+/// bias projected on up through the initial attitude) and the noise floor of eq. 25.
+fn yaw_limit(sc: &Scenario, t: f64) -> (f64, f64, f64) {
+    let earth = Earth::new(sc.latitude_deg.to_radians(), sc.height_m);
+    let sim = Simulator::new(sc, 1).unwrap();
+    let si = sc.errors.to_si();
+    let att0 = sim.truth(0.0);
+    let lim = limit(&earth, &si, &att0, &sim.truth(t), t);
+    let eps_up = (euler_to_dcm(&att0) * si.gyro_bias)[2];
+    (
+        lim.bias[2] / ARCSEC,
+        (eps_up * t).abs() / ARCSEC,
+        lim.floor[2] / ARCSEC,
+    )
+}
+
+/// Biases only, one hour on `sway`, the scenario's biases and the same with the z gyro bias
+/// negated: at 600 s and at 3600 s the default method's yaw is within 1.1·|ε_U|·t of the limit's bias
+/// (plus 5 % of it: the limit of eq. 24 is first order). With the first column's length held at 1 it
+/// drifted by −268″ and −313″ from 600 s to 3600 s and ended 4× the limit off.
+#[test]
+fn bias_only_pkf_holds_over_an_hour() {
+    let method = MethodConfig::by_name(sins_align::DEFAULT_METHOD).unwrap();
+    for z_gyro in [1.0, -1.0] {
+        let mut sc = scenario("sway", true);
+        sc.errors.gyro_bias_dph[2] *= z_gyro;
+        let times = [600.0, HOUR];
+        let e = evaluate_run(&sc, 1, &[method], &context(&sc), &times).unwrap();
+        for (k, &t) in times.iter().enumerate() {
+            let yaw = e[0][k].unwrap()[2] / ARCSEC;
+            let (bias, drift, _) = yaw_limit(&sc, t);
+            assert!(
+                (yaw - bias).abs() < 1.1 * drift + 0.05 * bias.abs(),
+                "z gyro ×{z_gyro}: yaw {yaw:.1}″ at {t} s, limit {bias:.1}″ (+ up to {drift:.1}″)"
+            );
+        }
+    }
+}
+
+/// With noise, over 4 seeds on `sway`: the RMS of `pkf`'s yaw at 1800 s and 3600 s lies between the
+/// limit_rms and 1.2·sqrt((|bias| + |ε_U|·t)² + floor²): it does not degrade after 600 s.
+#[test]
+fn noisy_pkf_follows_its_limit_over_an_hour() {
+    let sc = scenario("sway", false);
+    let times = [1800.0, HOUR];
+    let method = MethodConfig::by_name("pkf").unwrap().with_tn(HOUR);
+    let runs: Vec<_> = (1..=4)
+        .map(|s| evaluate_run(&sc, s, &[method], &context(&sc), &times).unwrap())
+        .collect();
+    for (k, &t) in times.iter().enumerate() {
+        let rms = Stats::of(runs.iter().map(|r| r[0][k].unwrap()[2] / ARCSEC)).rms;
+        let (bias, drift, floor) = yaw_limit(&sc, t);
+        let (low, high) = (bias.hypot(floor), 1.2 * (bias.abs() + drift).hypot(floor));
+        assert!(
+            (low..high).contains(&rms),
+            "{t} s: yaw RMS {rms:.1}″, limit_rms {low:.1}″, bound {high:.1}″"
+        );
+    }
+}
+
 /// `trad` keeps a decimated history (bounded memory) and still equals the full-history TRIAD at
 /// t1 = t2/2 within a tenth of its σ over one noisy hour on `sway`.
 #[test]
 fn decimated_trad_equals_full_history() {
-    let sc = scenario("sway");
+    let sc = scenario("sway", false);
     let ctx = context(&sc);
     let sim = Simulator::new(&sc, 1).unwrap();
     let mut mech = Mechanisation::new(ctx.subsamples).unwrap();

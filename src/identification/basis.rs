@@ -36,12 +36,17 @@ pub enum Model {
     TrigVelocity {
         /// Normalising time T_n, s.
         tn: f64,
+        /// 1σ of the first column's relative length about 1 (the fusion's prior, §6.5): what the
+        /// sensor's bias specification can change it by ([`super::fusion::first_length_sigma`]).
+        first_length_sigma: f64,
     },
     /// P^{b0} = x1(1 − cos ωt − (ωt)²/2) + x2(ωt − sin ωt) + x3(ωt)²/2 + x4 ωt + x5 (eq. 16): the position
     /// domain, where a bounded sway displacement weighs against a lever growing as t³.
     TrigPosition {
         /// Normalising time T_n, s.
         tn: f64,
+        /// 1σ of the first column's relative length about 1, as for [`Model::TrigVelocity`].
+        first_length_sigma: f64,
     },
 }
 
@@ -76,11 +81,24 @@ impl Model {
         }
     }
 
+    /// The fusion's prior 1σ on the first column's relative length; `None` for the truncated power basis.
+    pub fn first_length_sigma(&self) -> Option<f64> {
+        match *self {
+            Model::PolyVelocity { .. } => None,
+            Model::TrigVelocity {
+                first_length_sigma, ..
+            }
+            | Model::TrigPosition {
+                first_length_sigma, ..
+            } => Some(first_length_sigma),
+        }
+    }
+
     /// Size of the measurement at T_n on Earth (g·T_n in velocity, g·T_n²/2 in position), for P0.
     pub fn scale(&self, earth: &Earth) -> f64 {
         match *self {
-            Model::PolyVelocity { tn } | Model::TrigVelocity { tn } => earth.g * tn,
-            Model::TrigPosition { tn } => earth.g * tn * tn / 2.0,
+            Model::PolyVelocity { tn } | Model::TrigVelocity { tn, .. } => earth.g * tn,
+            Model::TrigPosition { tn, .. } => earth.g * tn * tn / 2.0,
         }
     }
 
@@ -91,7 +109,7 @@ impl Model {
         match *self {
             Model::PolyVelocity { .. } => [big, big, big, 0.0, 0.0],
             Model::TrigVelocity { .. } => [big, big, big, 10.0, 0.0],
-            Model::TrigPosition { tn } => [big, big, big, 10.0 * tn, 10.0],
+            Model::TrigPosition { tn, .. } => [big, big, big, 10.0 * tn, 10.0],
         }
     }
 
@@ -101,8 +119,8 @@ impl Model {
     pub fn rotation_coefficients(&self, earth: &Earth) -> Option<Matrix3<f64>> {
         let (k, s) = match *self {
             Model::PolyVelocity { .. } => return None,
-            Model::TrigVelocity { tn } => (earth.g / OMEGA_IE, trig_velocity(OMEGA_IE * tn)),
-            Model::TrigPosition { tn } => {
+            Model::TrigVelocity { tn, .. } => (earth.g / OMEGA_IE, trig_velocity(OMEGA_IE * tn)),
+            Model::TrigPosition { tn, .. } => {
                 let s = trig_position(OMEGA_IE * tn);
                 (earth.g / (OMEGA_IE * OMEGA_IE), [s[0], s[1], s[2]])
             }
@@ -122,11 +140,11 @@ impl Model {
                 let tau = t / tn;
                 [tau, tau * tau, tau * tau * tau, 0.0, 0.0]
             }
-            Model::TrigVelocity { tn } => {
+            Model::TrigVelocity { tn, .. } => {
                 let (g, s) = (trig_velocity(OMEGA_IE * t), trig_velocity(OMEGA_IE * tn));
                 [g[0] / s[0], g[1] / s[1], g[2] / s[2], 1.0, 0.0]
             }
-            Model::TrigPosition { tn } => {
+            Model::TrigPosition { tn, .. } => {
                 let (g, s) = (trig_position(OMEGA_IE * t), trig_position(OMEGA_IE * tn));
                 [g[0] / s[0], g[1] / s[1], g[2] / s[2], g[3] / s[3], 1.0]
             }
@@ -138,11 +156,11 @@ impl Model {
     fn velocity_weights(&self, t: f64) -> [f64; MAX_PARAMS] {
         match *self {
             Model::PolyVelocity { .. } => self.regressor(t),
-            Model::TrigVelocity { tn } => {
+            Model::TrigVelocity { tn, .. } => {
                 let (g, s) = (trig_velocity(OMEGA_IE * t), trig_velocity(OMEGA_IE * tn));
                 [g[0] / s[0], g[1] / s[1], g[2] / s[2], 0.0, 0.0]
             }
-            Model::TrigPosition { tn } => {
+            Model::TrigPosition { tn, .. } => {
                 // V̂ = dP̂/dt; d/dx of the position columns are the velocity columns (sin x − x, 1 − cos x, x).
                 let (g, s) = (trig_velocity(OMEGA_IE * t), trig_position(OMEGA_IE * tn));
                 [g[0] / s[0], g[1] / s[1], g[2] / s[2], 0.0, 0.0]
@@ -165,11 +183,11 @@ impl Model {
                 let tau = t / tn;
                 [1.0, 2.0 * tau, 3.0 * tau * tau, 0.0, 0.0]
             }
-            Model::TrigVelocity { tn } => {
+            Model::TrigVelocity { tn, .. } => {
                 let (x, s) = (OMEGA_IE * t, trig_velocity(OMEGA_IE * tn));
                 [(x.cos() - 1.0) / s[0], x.sin() / s[1], 1.0 / s[2], 0.0, 0.0]
             }
-            Model::TrigPosition { tn } => {
+            Model::TrigPosition { tn, .. } => {
                 let (x, s) = (OMEGA_IE * t, trig_position(OMEGA_IE * tn));
                 [(x.cos() - 1.0) / s[0], x.sin() / s[1], 1.0 / s[2], 0.0, 0.0]
             }
@@ -220,10 +238,19 @@ mod tests {
         let tn = 600.0;
         for (model, domain_value) in [
             (
-                Model::TrigVelocity { tn },
+                Model::TrigVelocity {
+                    tn,
+                    first_length_sigma: 0.0,
+                },
                 Box::new(|t: f64| e.v_i0(t)) as Box<dyn Fn(f64) -> Vector3<f64>>,
             ),
-            (Model::TrigPosition { tn }, Box::new(|t: f64| e.p_i0(t))),
+            (
+                Model::TrigPosition {
+                    tn,
+                    first_length_sigma: 0.0,
+                },
+                Box::new(|t: f64| e.p_i0(t)),
+            ),
         ] {
             // Least squares on a few exact points recovers a model that reproduces every other time.
             let mut f: Vec<_> = (0..3)

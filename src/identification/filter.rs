@@ -7,11 +7,15 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::basis::{Domain, MAX_PARAMS};
+use super::sway::{identify, SwayLine};
+use crate::earth::OMEGA_IE;
 
-/// Parameters plus up to five disturbance states (three of tilt random walk, two of the sway band).
-const MAX_STATES: usize = MAX_PARAMS + 5;
-/// Disturbance states: tilt walk (≤ 3) and sway oscillator (2).
-const MAX_DIST: usize = 5;
+/// Most sway lines an axis carries.
+pub const MAX_LINES: usize = 6;
+/// Disturbance states: tilt walk (≤ 3), sway band (2) and two per sway line.
+const MAX_DIST: usize = 5 + 2 * MAX_LINES;
+/// Parameters plus the disturbance states.
+const MAX_STATES: usize = MAX_PARAMS + MAX_DIST;
 
 /// How the measurement-noise variance in the gain is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -48,8 +52,43 @@ pub struct Disturbance {
     pub vrw: f64,
     /// Specific-force magnitude that the tilt acts on, m/s² (g).
     pub g: f64,
-    /// Linear sway of the mooring, if modelled.
+    /// Linear sway of the mooring as a fixed band, if modelled.
     pub sway: Option<SwayBand>,
+    /// Linear sway as lines identified from the data, if modelled.
+    pub lines: Option<SwayLines>,
+}
+
+/// The linear sway identified from the data as spectral lines (§6.6): the lines of each axis's
+/// measurements from t0 to `window_s`, then to twice that, and so on up to `max_window_s`
+/// ([`super::sway::identify`]), each line carried as a tuned oscillator. The updates are buffered
+/// until the last window, and at the end of each window the filter restarts from its state before
+/// the first update, with that window's lines, over the buffered updates: the lines are modelled from
+/// t0 on, and a longer window resolves lines closer in frequency.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SwayLines {
+    /// s, the first identification window.
+    pub window_s: f64,
+    /// s, the last identification window (the buffer's length).
+    pub max_window_s: f64,
+}
+
+/// The sway lines an axis filter carries, and the buffered updates until the last window.
+#[derive(Debug, Clone, PartialEq)]
+struct LineStates {
+    /// Identified lines (`count` of them).
+    lines: [SwayLine; MAX_LINES],
+    count: usize,
+    /// Until the last window: the filter as it was before its first update, and the updates so far.
+    pending: Option<Pending>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Pending {
+    /// End of the next window, s since t0.
+    window_s: f64,
+    max_window_s: f64,
+    fresh: Box<AxisFilter>,
+    updates: Vec<(f64, [f64; MAX_PARAMS], f64)>,
 }
 
 /// A moored ship's linear sway as a stationary second-order (band-pass) process per b0 axis:
@@ -162,6 +201,8 @@ pub struct AxisFilter {
     fading_pow: f64,
     /// Disturbance: domain and the per-axis process noise densities (tilt, VRW), and the sway band.
     disturbance: Option<(Domain, f64, f64, Option<SwayBand>)>,
+    /// Sway lines, when identified from the data.
+    lines: Option<LineStates>,
     last_t: f64,
 }
 
@@ -188,6 +229,7 @@ impl AxisFilter {
             k: 0,
             fading_pow: 1.0,
             disturbance: None,
+            lines: None,
             last_t: 0.0,
         }
     }
@@ -204,7 +246,53 @@ impl AxisFilter {
         }
         let q_tilt = (d.g * d.arw).powi(2) * coupling.clamp(0.0, 1.0);
         self.disturbance = Some((domain, q_tilt, d.vrw * d.vrw, d.sway));
+        if let Some(l) = d.lines {
+            self.lines = Some(LineStates {
+                lines: [SwayLine {
+                    omega: 0.0,
+                    amplitude: 0.0,
+                    omega_sigma: 0.0,
+                }; MAX_LINES],
+                count: 0,
+                pending: None,
+            });
+            let fresh = Box::new(self.clone());
+            if let Some(ls) = self.lines.as_mut() {
+                ls.pending = Some(Pending {
+                    window_s: l.window_s,
+                    max_window_s: l.max_window_s.max(l.window_s),
+                    fresh,
+                    updates: Vec::new(),
+                });
+            }
+        }
         self
+    }
+
+    /// First state of the sway lines.
+    fn line_offset(&self) -> usize {
+        let Some((domain, _, _, sway)) = self.disturbance else {
+            return self.n;
+        };
+        self.n + self.tilt_states(domain) + if sway.is_some() { 2 } else { 0 }
+    }
+
+    /// Adds the identified lines as oscillator states: the phasor [A cos θ, A sin θ] of each, θ' = ω,
+    /// prior 1σ of twice the identified amplitude per component (the phase is the data's to fit).
+    fn add_lines(&mut self, found: &[SwayLine]) {
+        let o = self.line_offset();
+        let Some(ls) = self.lines.as_mut() else {
+            return;
+        };
+        let count = found.len().min(MAX_LINES);
+        ls.lines[..count].copy_from_slice(&found[..count]);
+        ls.count = count;
+        self.dim = o + 2 * count;
+        for j in 0..count {
+            let v = (2.0 * found[j].amplitude).powi(2);
+            self.p[o + 2 * j][o + 2 * j] = v;
+            self.p[o + 2 * j + 1][o + 2 * j + 1] = v;
+        }
     }
 
     /// Number of tilt random-walk states for a domain.
@@ -276,6 +364,23 @@ impl AxisFilter {
                 q[tilt + a][tilt..tilt + 2].copy_from_slice(&qs[a]);
             }
         }
+        if let Some(ls) = &self.lines {
+            // Each phasor turns by ω dt. Its amplitude in b0 changes as the Earth turns the ship's
+            // axes against b0 (at most ω_ie·A per s) and its phase runs off by δω·t for a frequency
+            // off by δω: a random walk whose variance by time t matches both, A²(ω_ie² + σ_ω²)·t.
+            let base = self.line_offset() - o;
+            for (j, l) in ls.lines[..ls.count].iter().enumerate() {
+                let (sn, cs) = (l.omega * dt).sin_cos();
+                let k = base + 2 * j;
+                phi[k][k] = cs;
+                phi[k][k + 1] = -sn;
+                phi[k + 1][k] = sn;
+                phi[k + 1][k + 1] = cs;
+                let qj = l.amplitude.powi(2) * (OMEGA_IE.powi(2) + l.omega_sigma.powi(2)) * t * dt;
+                q[k][k] = qj;
+                q[k + 1][k + 1] = qj;
+            }
+        }
         let m = self.dim - o;
         // x_d ← Φ x_d.
         let xd: [f64; MAX_DIST] =
@@ -303,8 +408,61 @@ impl AxisFilter {
     }
 
     /// One measurement update at time `t` (s since t0) with regressor `h` (first n entries) and
-    /// measurement `z`.
+    /// measurement `z`. Until the last sway window the update is also buffered; at the end of each
+    /// window the lines are identified and the filter restarts from its state before the first
+    /// update, with the lines, over the buffered updates.
     pub fn update(&mut self, t: f64, h: &[f64; MAX_PARAMS], z: f64) {
+        self.step(t, h, z);
+        let Some(pending) = self.lines.as_mut().and_then(|l| l.pending.as_mut()) else {
+            return;
+        };
+        pending.updates.push((t, *h, z));
+        // The window closes at its last update: the next one (an interval on) would lie past it.
+        let interval = match pending.updates.len() {
+            0 | 1 => 0.0,
+            k => t - pending.updates[k - 2].0,
+        };
+        if t + interval < pending.window_s + 1e-9 {
+            return;
+        }
+        let Some(mut pending) = self.lines.as_mut().and_then(|l| l.pending.take()) else {
+            return;
+        };
+        let u = &pending.updates;
+        let times: Vec<f64> = u.iter().map(|u| u.0).collect();
+        let values: Vec<f64> = u.iter().map(|u| u.2).collect();
+        let trend = nalgebra::DMatrix::from_fn(u.len(), self.n, |k, c| u[k].1[c]);
+        // The sensor noise in the measurement: the velocity random walk and the tilt walk, once
+        // (velocity) or twice (position) integrated.
+        let (domain, qt, qv) = self
+            .disturbance
+            .map_or((Domain::Position, 0.0, 0.0), |(d, qt, qv, _)| (d, qt, qv));
+        let psd = |w: f64| {
+            let w2 = w * w;
+            match domain {
+                Domain::Velocity => qv / w2 + qt / (w2 * w2),
+                Domain::Position => qv / (w2 * w2) + qt / (w2 * w2 * w2),
+            }
+        };
+        let found = identify(&times, &values, &trend, MAX_LINES, psd);
+        let mut restarted = (*pending.fresh).clone();
+        if let Some(lines) = &found {
+            restarted.add_lines(lines);
+        }
+        for (t, h, z) in &pending.updates {
+            restarted.step(*t, h, *z);
+        }
+        if pending.window_s < pending.max_window_s {
+            pending.window_s = (2.0 * pending.window_s).min(pending.max_window_s);
+            if let Some(ls) = restarted.lines.as_mut() {
+                ls.pending = Some(pending);
+            }
+        }
+        *self = restarted;
+    }
+
+    /// The Kalman time and measurement update.
+    fn step(&mut self, t: f64, h: &[f64; MAX_PARAMS], z: f64) {
         self.time_update(t);
         let (n, dim) = (self.n, self.dim);
         let mut hf = [0.0; MAX_STATES];
@@ -315,6 +473,13 @@ impl AxisFilter {
             if sway.is_some() {
                 let tilt = self.tilt_states(domain);
                 hf[n + tilt + usize::from(domain == Domain::Velocity)] = 1.0;
+            }
+        }
+        if let Some(ls) = &self.lines {
+            // ... and the first component of each line's phasor (in the measurement's unit).
+            let o = self.line_offset();
+            for j in 0..ls.count {
+                hf[o + 2 * j] = 1.0;
             }
         }
         let mut ph = [0.0; MAX_STATES];
@@ -439,6 +604,7 @@ mod tests {
             vrw: 1e-5,
             g: 9.8,
             sway: None,
+            lines: None,
         };
         let mut f = AxisFilter::new(1, &[1e3; MAX_PARAMS], NoiseLaw::SageHusa { r_min: 1e-8 })
             .with_disturbance(Domain::Velocity, &d, 1.0);

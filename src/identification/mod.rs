@@ -9,9 +9,10 @@
 pub mod basis;
 pub mod filter;
 pub mod fusion;
+pub mod sway;
 
 pub use basis::{Domain, Model, MAX_PARAMS};
-pub use filter::{AxisFilter, AxisSnapshot, Disturbance, NoiseLaw, SwayBand};
+pub use filter::{AxisFilter, AxisSnapshot, Disturbance, NoiseLaw, SwayBand, SwayLines};
 
 use crate::earth::Earth;
 use crate::triad::triad;
@@ -54,7 +55,8 @@ pub fn fuse_axes(
     let pairs = model.pairs(earth, t, first);
     let obs = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].dot_x(w));
     let start = triad(&pairs.r1, &pairs.r2, &obs(&pairs.w1), &obs(&pairs.w2))?;
-    let (c_i0_to_b0, cov) = fusion::fuse(axes, &a, &start.transpose())?;
+    let (c_i0_to_b0, cov) =
+        fusion::fuse(axes, &a, &start.transpose(), model.first_length_sigma()?)?;
     Some(Fused { c_i0_to_b0, cov })
 }
 

@@ -6,7 +6,12 @@
 //! from the modelled specific force at the current time.
 
 use super::{Context, IdentificationConfig};
-use crate::identification::{Disturbance, FirstVector, Model, NoiseLaw, SwayBand};
+use crate::identification::fusion::first_length_sigma;
+use crate::identification::{Disturbance, FirstVector, Model, NoiseLaw, SwayBand, SwayLines};
+
+/// Most measurement updates the sway window may hold: they are buffered until the lines are identified
+/// and the identification's cost grows with their number times the frequency grid's.
+const MAX_WINDOW_UPDATES: f64 = 600.0;
 
 /// `[method]` of `pkf`.
 #[derive(
@@ -26,8 +31,12 @@ pub struct PkfConfig {
     pub r: f64,
     /// s, measurement-update interval of the axis filters (0 = every epoch).
     pub interval_s: f64,
-    /// The mooring's linear sway as a band-pass disturbance per axis; remove the table to leave it unmodelled.
+    /// The linear sway as a fixed band-pass disturbance per axis (absent by default: the sway lines
+    /// identified from the data replace it).
     pub sway: Option<SwayBand>,
+    /// s, window of each axis's first measurements in which the linear sway's lines (frequencies,
+    /// amplitudes) are identified; they are then carried as tuned oscillators (0 = not identified).
+    pub sway_window_s: f64,
 }
 
 impl Default for PkfConfig {
@@ -36,13 +45,8 @@ impl Default for PkfConfig {
             tn: 600.0,
             r: 0.01,
             interval_s: 1.0,
-            // Centre of the typical 5–15 s mooring band, damped broadly (ζ = 0.7) so the band is
-            // not a guess at one period; 0.1 m displacement. Sensitivity: README, "Accuracy".
-            sway: Some(SwayBand {
-                period_s: 8.0,
-                damping: 0.7,
-                displacement_m: 0.1,
-            }),
+            sway: None,
+            sway_window_s: 60.0,
         }
     }
 }
@@ -52,7 +56,14 @@ impl PkfConfig {
     pub fn identification(&self, ctx: &Context) -> IdentificationConfig {
         IdentificationConfig {
             name: "pkf",
-            model: Model::TrigPosition { tn: self.tn },
+            model: Model::TrigPosition {
+                tn: self.tn,
+                first_length_sigma: first_length_sigma(
+                    ctx.biases.gyro,
+                    ctx.biases.accel,
+                    ctx.earth.g,
+                ),
+            },
             law: NoiseLaw::Fixed { r: self.r },
             first: FirstVector::Current,
             disturbance: Some(Disturbance {
@@ -60,6 +71,10 @@ impl PkfConfig {
                 vrw: ctx.noise.vrw,
                 g: ctx.earth.g,
                 sway: self.sway,
+                lines: (self.sway_window_s > 0.0).then_some(SwayLines {
+                    window_s: self.sway_window_s,
+                    max_window_s: MAX_WINDOW_UPDATES * self.interval_s,
+                }),
             }),
             interval_s: self.interval_s,
             fused: true,
@@ -76,6 +91,21 @@ impl PkfConfig {
                 "method.interval_s = {} must be in [0, 60] s",
                 self.interval_s
             ));
+        }
+        if self.sway_window_s != 0.0 {
+            let updates = self.sway_window_s / self.interval_s;
+            if !(self.sway_window_s > 0.0 && self.sway_window_s <= 600.0) {
+                return Some(format!(
+                    "method.sway_window_s = {} must be 0 or in (0, 600] s",
+                    self.sway_window_s
+                ));
+            }
+            if !(self.interval_s > 0.0 && (10.0..=MAX_WINDOW_UPDATES).contains(&updates)) {
+                return Some(format!(
+                    "method.sway_window_s = {} s must hold 10 to {MAX_WINDOW_UPDATES} updates of method.interval_s = {} s (or set it to 0)",
+                    self.sway_window_s, self.interval_s
+                ));
+            }
         }
         match self.sway {
             Some(b)

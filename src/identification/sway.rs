@@ -1,0 +1,258 @@
+//! The linear sway of a ship seen on one b0 axis, identified from the data as spectral lines.
+//!
+//! A ship's surge, sway and heave are narrow-band: on each b0 axis of P^{b0} (or V^{b0}) they add a
+//! few sinusoids to the smooth Earth signal, at frequencies set by the sea, not by the method. The
+//! lines are found in the measurements of a window from t0: the axis's own regressors (exact for the
+//! Earth signal and the sway offsets) stand for the trend, and lines are added one at a time (the
+//! largest peak of the residual's periodogram, then a joint Gauss–Newton fit of the trend and every
+//! line's amplitude, phase and frequency) for as long as the new line is significant against both
+//! the residual and the sensor noise ([`DETECTION_SIGMAS`]), up to `max_lines`. Their number is
+//! therefore the data's. The axis filter carries each line as a tuned oscillator
+//! (docs/alignment.md §6.6).
+
+use nalgebra::{DMatrix, DVector};
+
+/// A line is kept when its amplitude exceeds this many standard errors of an amplitude estimate:
+/// a false detection at 5σ has a probability below 1e-5 per candidate.
+pub const DETECTION_SIGMAS: f64 = 5.0;
+
+/// Fewest cycles of a line within the window: a slower "line" is indistinguishable from the trend.
+const MIN_CYCLES: f64 = 2.0;
+
+/// Zero-padding of the periodogram grid (grid step = 2π / (PADDING · window)), so the largest grid
+/// value lies within an eighth of a resolution cell of the peak.
+const PADDING: f64 = 4.0;
+
+/// Gauss–Newton iterations of the joint fit; it starts within a fraction of a resolution cell, so
+/// three are ample.
+const ITERATIONS: usize = 3;
+
+/// One identified line: z(t) ⊃ A cos(ω t + φ).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwayLine {
+    /// Angular frequency ω, rad/s.
+    pub omega: f64,
+    /// Amplitude A, unit of the measurement.
+    pub amplitude: f64,
+    /// 1σ of ω from the fit, rad/s.
+    pub omega_sigma: f64,
+}
+
+/// The trend and lines model at the current frequencies: design matrix [trend | cos | sin].
+fn design(t: &[f64], trend: &DMatrix<f64>, omegas: &[f64]) -> DMatrix<f64> {
+    let m = trend.ncols();
+    DMatrix::from_fn(t.len(), m + 2 * omegas.len(), |k, c| {
+        if c < m {
+            trend[(k, c)]
+        } else {
+            let x = omegas[(c - m) / 2] * (t[k] - t[0]);
+            if (c - m).is_multiple_of(2) {
+                x.cos()
+            } else {
+                x.sin()
+            }
+        }
+    })
+}
+
+/// Least-squares coefficients and residual of z on the columns of `a`; `None` if rank-deficient.
+fn solve(a: &DMatrix<f64>, z: &DVector<f64>) -> Option<(DVector<f64>, DVector<f64>)> {
+    let svd = a.clone().svd(true, true);
+    let eps = 1e-12 * svd.singular_values.max();
+    if svd.rank(eps) < a.ncols() {
+        return None;
+    }
+    let x = svd.solve(z, eps).ok()?;
+    let r = z - a * &x;
+    Some((x, r))
+}
+
+/// Identifies the lines in the samples (`t`, `z`) of one window (uniformly spaced), whose trend is
+/// spanned by the columns of `trend` (one row per sample): at most `max_lines` lines, strongest
+/// first, frequencies
+/// between [`MIN_CYCLES`] per window and the Nyquist frequency of the sample spacing.
+///
+/// `noise_psd(ω)` is the two-sided power spectral density of the sensor noise in the measurement
+/// ((unit)²·s): a line must stand out of it too, σ_A² = 2·S(ω)/T over a window T, since the random
+/// walks that the sensor noise drives are red and the residual's white level understates them at
+/// low frequency.
+pub fn identify(
+    t: &[f64],
+    z: &[f64],
+    trend: &DMatrix<f64>,
+    max_lines: usize,
+    noise_psd: impl Fn(f64) -> f64,
+) -> Option<Vec<SwayLine>> {
+    let n = t.len();
+    let m = trend.ncols();
+    if n < 2 * m + 3 || z.len() != n || trend.nrows() != n {
+        return None;
+    }
+    let span = t[n - 1] - t[0];
+    if span <= 0.0 {
+        return None;
+    }
+    let dt = span / (n - 1) as f64;
+    // The trend's columns differ by orders of magnitude: scale each to unit norm.
+    let mut trend = trend.clone();
+    for mut c in trend.column_iter_mut() {
+        let norm = c.norm();
+        if norm > 0.0 {
+            c /= norm;
+        }
+    }
+    let trend = &trend;
+    let zv = DVector::from_column_slice(z);
+    let (w_lo, w_hi) = (
+        MIN_CYCLES * std::f64::consts::TAU / span,
+        std::f64::consts::PI / dt,
+    );
+    let step = std::f64::consts::TAU / (PADDING * span);
+    let grid: Vec<f64> = (0..)
+        .map(|k| w_lo + step * k as f64)
+        .take_while(|&w| w <= w_hi)
+        .collect();
+    let mut omegas: Vec<f64> = Vec::new();
+    let (_, mut residual) = solve(&design(t, trend, &omegas), &zv)?;
+    let mut lines: Vec<SwayLine> = Vec::new();
+    while omegas.len() < max_lines && grid.len() >= 3 {
+        // The largest peak of the residual's periodogram (the phasor e^{iωkΔ} turned by a fixed
+        // rotation on the uniform grid), refined by a parabola through the grid.
+        let power = |w: f64| {
+            let (rs, rc) = (w * dt).sin_cos();
+            let (mut pc, mut ps, mut c, mut s) = (1.0, 0.0, 0.0, 0.0);
+            for r in residual.iter() {
+                c += r * pc;
+                s += r * ps;
+                (pc, ps) = (pc * rc - ps * rs, ps * rc + pc * rs);
+            }
+            c * c + s * s
+        };
+        let p: Vec<f64> = grid.iter().map(|&w| power(w)).collect();
+        let best = (0..p.len()).fold(0, |b, k| if p[k] > p[b] { k } else { b });
+        let mut w = grid[best];
+        if best > 0 && best + 1 < p.len() {
+            let (a, b, c) = (p[best - 1], p[best], p[best + 1]);
+            let d = a - 2.0 * b + c;
+            if d < 0.0 {
+                w += step * 0.5 * (a - c) / d;
+            }
+        }
+        let mut trial = omegas.clone();
+        trial.push(w);
+        let Some((fit, cov_scale, r)) = gauss_newton(t, trend, &zv, &mut trial) else {
+            break;
+        };
+        let var = r.norm_squared() / (n as f64 - fit.len() as f64 - trial.len() as f64).max(1.0);
+        let j = trial.len() - 1;
+        let amplitude = fit[m + 2 * j].hypot(fit[m + 2 * j + 1]);
+        let amplitude_sigma = (2.0 * var / n as f64)
+            .max(2.0 * noise_psd(trial[j]) / span)
+            .sqrt();
+        let distinct = omegas.iter().all(|&o| (o - trial[j]).abs() > 0.5 * step);
+        if !(amplitude > DETECTION_SIGMAS * amplitude_sigma
+            && distinct
+            && (w_lo..=w_hi).contains(&trial[j]))
+        {
+            break;
+        }
+        omegas = trial;
+        residual = r;
+        lines = omegas
+            .iter()
+            .enumerate()
+            .map(|(j, &omega)| SwayLine {
+                omega,
+                amplitude: fit[m + 2 * j].hypot(fit[m + 2 * j + 1]),
+                omega_sigma: (var * cov_scale[j]).sqrt(),
+            })
+            .collect();
+    }
+    Some(lines)
+}
+
+/// Joint fit of the trend and the lines, frequencies included (Gauss–Newton from `omegas`, which it
+/// refines): the linear coefficients, the diagonal of (JᵀJ)⁻¹ for each frequency and the residual.
+fn gauss_newton(
+    t: &[f64],
+    trend: &DMatrix<f64>,
+    z: &DVector<f64>,
+    omegas: &mut [f64],
+) -> Option<(DVector<f64>, Vec<f64>, DVector<f64>)> {
+    let m = trend.ncols();
+    let lin = m + 2 * omegas.len();
+    let jacobian = |omegas: &[f64], a: &DMatrix<f64>, x: &DVector<f64>| {
+        let mut jac = DMatrix::zeros(t.len(), lin + omegas.len());
+        jac.columns_mut(0, lin).copy_from(a);
+        for (j, &w) in omegas.iter().enumerate() {
+            let (c, s) = (x[m + 2 * j], x[m + 2 * j + 1]);
+            for (k, &tk) in t.iter().enumerate() {
+                let tk = tk - t[0];
+                let (sn, cs) = (w * tk).sin_cos();
+                jac[(k, lin + j)] = tk * (-c * sn + s * cs);
+            }
+        }
+        jac
+    };
+    for _ in 0..ITERATIONS {
+        let a = design(t, trend, omegas);
+        let (x, r) = solve(&a, z)?;
+        let (d, _) = solve(&jacobian(omegas, &a, &x), &r)?;
+        for (j, w) in omegas.iter_mut().enumerate() {
+            *w += d[lin + j];
+        }
+    }
+    let a = design(t, trend, omegas);
+    let (x, r) = solve(&a, z)?;
+    let jac = jacobian(omegas, &a, &x);
+    let inv = (jac.transpose() * &jac).try_inverse()?;
+    let scale = (0..omegas.len()).map(|j| inv[(lin + j, lin + j)]).collect();
+    Some((x, scale, r))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Trend columns 1, t, t², t³.
+    fn cubic(t: &[f64]) -> DMatrix<f64> {
+        DMatrix::from_fn(t.len(), 4, |k, c| t[k].powi(c as i32))
+    }
+
+    /// White measurement noise of 1σ 1e-5 at 1 Hz: two-sided PSD σ²·Δt.
+    const PSD: f64 = 1e-10;
+
+    /// Two lines on a quadratic trend, 60 s at 1 Hz, with a disturbance far below the noise level:
+    /// both found, frequencies and amplitudes recovered, nothing more.
+    #[test]
+    fn finds_two_lines_on_a_trend() {
+        let t: Vec<f64> = (0..=60).map(f64::from).collect();
+        let (w1, w2) = (std::f64::consts::TAU / 7.3, std::f64::consts::TAU / 3.1);
+        let z: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                4.9 * t * t + 0.3 * t - 2.0
+                    + 0.8 * (w1 * t + 0.4).cos()
+                    + 0.05 * (w2 * t - 1.0).sin()
+                    + 1e-6 * (t * 12.345).sin()
+            })
+            .collect();
+        let found = identify(&t, &z, &cubic(&t), 6, |_| PSD).unwrap();
+        assert_eq!(found.len(), 2, "{found:?}");
+        let l = &found;
+        assert!((l[0].omega - w1).abs() < 1e-6 && (l[0].amplitude - 0.8).abs() < 1e-5);
+        assert!((l[1].omega - w2).abs() < 1e-5 && (l[1].amplitude - 0.05).abs() < 1e-5);
+    }
+
+    /// A trend alone, with a disturbance below the noise level, gives no line.
+    #[test]
+    fn a_trend_alone_has_no_line() {
+        let t: Vec<f64> = (0..=60).map(f64::from).collect();
+        let z: Vec<f64> = t
+            .iter()
+            .map(|&t| 4.9 * t * t + 1e-3 * t * t * t + 1e-6 * (t * 7.77).sin())
+            .collect();
+        let found = identify(&t, &z, &cubic(&t), 6, |_| PSD).unwrap();
+        assert!(found.is_empty(), "{found:?}");
+    }
+}
