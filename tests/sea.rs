@@ -92,42 +92,7 @@ fn sea_states_fill_the_documented_envelope() {
     assert!((rms(&accel) / 100.0 - 1.0).abs() < 0.1, "{}", rms(&accel));
 }
 
-/// Twenty sea states, 120 s each: `pkf`'s 1σ (filter σ and the bias specification's share, root-sum-
-/// square) covers its heading error (at least 85 % of the runs within 3σ, RMS(error/σ) in
-/// [0.25, 2]) and does not understate its level errors (at least 90 % within 3σ). Since the sway
-/// lines are identified the error at 120 s is 6× smaller while the filter's σ still carries the
-/// fixed white R: yaw RMS(error/σ) is 0.34 here (it was 1.23 with the fixed sway band), so the σ is
-/// pessimistic, not yet honest (issue 9, point 3).
-#[test]
-fn pkf_sigma_covers_its_error_over_sea_states() {
-    use sins_align::evaluation::judge_run;
-    use sins_align::{AlignmentConfig, MethodConfig};
-    let methods = [MethodConfig::by_name("pkf").unwrap()];
-    let (mut within, mut sq) = ([0usize; 3], [0.0f64; 3]);
-    let runs = 20;
-    for seed in 1..=runs {
-        let mut s = Scenario::sea(seed);
-        s.duration_s = 120.0;
-        let ctx = AlignmentConfig::at(s.latitude_deg, s.height_m)
-            .context()
-            .unwrap();
-        let j = judge_run(&s, seed, &methods, &ctx, &[120.0]).unwrap()[0][0]
-            .expect("an estimate at 120 s");
-        for i in 0..3 {
-            let z = j.error[i] / j.sigma[i];
-            within[i] += usize::from(z.abs() <= 3.0);
-            sq[i] += z * z;
-        }
-    }
-    let share = within.map(|k| k as f64 / runs as f64);
-    let rms = sq.map(|s| (s / runs as f64).sqrt());
-    assert!(
-        share[0] >= 0.9 && share[1] >= 0.9,
-        "level within 3σ: {share:?}"
-    );
-    assert!(share[2] >= 0.85, "yaw within 3σ: {share:?}");
-    assert!((0.25..=2.0).contains(&rms[2]), "yaw RMS(error/σ) {rms:?}");
-}
+// σ consistency over sea states (the 3σ share and RMS(error/σ) at 60, 120 and 300 s) is tests/sigma.rs.
 
 /// `sins-align simulate --scenario sea --seed N` writes the sea state `Scenario::sea(N)` draws,
 /// every value of it, to scenario.toml.

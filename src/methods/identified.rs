@@ -137,21 +137,39 @@ impl Solver for Identified {
     }
 }
 
-/// How badly the data fit the three axes' model: the pooled mean of the normalised innovations
-/// squared, Σ_i Σ_k e_ik² / S_ik over Σ_i n_i (a χ² per degree of freedom, 1 when the model is
-/// right), never below 1: the model's own claim (the sensor's noise, the configured sway and R) is
-/// kept where the data fit it better, since a χ² of few degrees of freedom cannot vouch for less.
+/// How the data fit the three axes' model: the pooled normalised innovations squared,
+/// χ² = Σ_i Σ_k e_ik² / S_ik over Σ_i n_i degrees of freedom, as the variance factor it vouches
+/// for at 95 % confidence ([`variance_factor`]): above 1 when the data misfit the model (σ grows),
+/// below 1 when the configured R and sway claim more than the data show (σ shrinks, never below
+/// the sensor's own noise floor, which [`scaled_by_fit`] keeps).
 pub fn fit_factor(axes: &[AxisSnapshot; 3]) -> f64 {
     let n: u64 = axes.iter().map(|a| a.updates).sum();
     let nis: f64 = axes.iter().map(|a| a.nis_sum).sum();
     if n == 0 {
         return 1.0;
     }
-    (nis / n as f64).max(1.0)
+    variance_factor(nis, n as f64)
+}
+
+/// The variance factor that a χ² of `dof` degrees of freedom vouches for at 95 % confidence:
+/// χ² / χ²_{dof}(5 %), the one-sided upper bound of σ²_true/σ²_model (the 5 % quantile by the
+/// Wilson–Hilferty approximation, within 3 % of the exact one from 4 degrees of freedom on). Many
+/// degrees of freedom give χ²/dof; few cannot vouch for much less than the model claims (4: 1.4×
+/// the plain ratio's 0.25 χ²), so a fit that happens to look good early does not shrink σ.
+fn variance_factor(chi2: f64, dof: f64) -> f64 {
+    /// The standard-normal 95 % quantile.
+    const Z95: f64 = 1.644_853_626_951_472_2;
+    let a = 2.0 / (9.0 * dof);
+    let quantile = dof * (1.0 - a - Z95 * a.sqrt()).max(0.0).powi(3);
+    if quantile > 0.0 {
+        chi2 / quantile
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// The filter's formal 1σ per angle with the part the data misfit inflates scaled by `factor` (per
-/// angle, ≥ 1): σ² = min(σ_f², floor²) + factor · max(σ_f² − floor², 0). The share up to the
+/// angle): σ² = min(σ_f², floor²) + factor · max(σ_f² − floor², 0). The share up to the
 /// white-noise floor (eq. 25: what the sensor's own random walks leave, carried by the tilt states
 /// from the sensor specification) is kept as it is; the rest of the formal variance comes from the
 /// measurement and sway model (R, the sway band, the prior) and grows with the misfit.
@@ -166,7 +184,8 @@ pub fn scaled_by_fit(
     })
 }
 
-/// The a-posteriori variance factor of the rotation-constrained fusion, never below 1: the weighted
+/// The a-posteriori variance factor of the rotation-constrained fusion (at 95 % confidence,
+/// [`variance_factor`]): the weighted
 /// residual of the three axes' Earth-rotation parameters against the fused rotation of the basis's i0
 /// vectors (the heading and up columns' free lengths refitted, linear given the rotation), per degree
 /// of freedom (9 values, 3 + 2 fitted: 4). Its covariance is that of a least-squares fit, which scales
@@ -203,7 +222,7 @@ pub fn fusion_variance_factor(
             (r.transpose() * w * r)[0]
         })
         .sum();
-    Some((chi2 / DOF).max(1.0))
+    Some(variance_factor(chi2, DOF))
 }
 
 /// The 1σ tilt of the first reconstructed vector o1 = X·w1 in b0 about the b0 right and forward axes
@@ -241,18 +260,20 @@ mod tests {
         }
     }
 
-    /// The pooled χ² per degree of freedom of the three axes, never below 1.
+    /// The pooled χ² of the three axes, as the factor it vouches for at 95 %: above the plain ratio
+    /// χ²/dof, by much for few degrees of freedom and little for many, and below 1 when the data fit
+    /// better than the model claims.
     #[test]
-    fn the_fit_factor_pools_the_axes_and_keeps_the_model_where_the_data_fit_better() {
-        assert_eq!(
-            fit_factor(&[axis(40.0, 10), axis(10.0, 10), axis(10.0, 10)]),
-            2.0
-        );
-        assert_eq!(
-            fit_factor(&[axis(1.0, 10), axis(2.0, 10), axis(3.0, 10)]),
-            1.0
-        );
+    fn the_fit_factor_pools_the_axes_at_95_percent_confidence() {
+        let pooled = fit_factor(&[axis(40.0, 10), axis(10.0, 10), axis(10.0, 10)]);
+        assert_eq!(pooled, variance_factor(60.0, 30.0));
+        assert!(pooled > 2.0 && pooled < 2.0 * 1.7, "{pooled}");
+        let good = fit_factor(&[axis(1.0, 1000), axis(2.0, 1000), axis(3.0, 1000)]);
+        assert!(good > 0.002 && good < 0.002 * 1.1, "{good}");
         assert_eq!(fit_factor(&[axis(0.0, 0), axis(0.0, 0), axis(0.0, 0)]), 1.0);
+        // Against the exact 5 % quantiles of χ²: 4 dof 0.7107, 30 dof 18.493.
+        assert!((4.0 / variance_factor(4.0, 4.0) / 0.7107 - 1.0).abs() < 0.03);
+        assert!((30.0 / variance_factor(30.0, 30.0) / 18.493 - 1.0).abs() < 0.01);
     }
 
     /// Only the formal variance above the noise floor grows with the factor.
