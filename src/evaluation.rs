@@ -111,12 +111,13 @@ pub fn run_limits(scenario: &Scenario, times: &[f64]) -> Vec<Vector3<f64>> {
         .collect()
 }
 
-/// The fixed alignment times of a report (those of the seed paper's Tab. 4), s.
-pub const REPORT_TIMES_S: [f64; 4] = [60.0, 120.0, 300.0, 600.0];
+/// The fixed alignment times of a report, s: those of the seed paper's Tab. 4, then the half hour
+/// and the hour of a long run (issue 12).
+pub const REPORT_TIMES_S: [f64; 6] = [60.0, 120.0, 300.0, 600.0, 1800.0, 3600.0];
 
 /// The alignment times (s, ascending) a run of `duration_s` is reported at: the
 /// [`REPORT_TIMES_S`] within the run, and the end of the run when it is not one of them. A 30 s
-/// run is reported at 30 s; a 4 h run at 60, 120, 300, 600 and 14 400 s.
+/// run is reported at 30 s; a 4 h run at 60, 120, 300, 600, 1800, 3600 and 14 400 s.
 pub fn report_times(duration_s: f64) -> Vec<f64> {
     let mut times: Vec<f64> = REPORT_TIMES_S
         .into_iter()
@@ -174,10 +175,11 @@ mod tests {
         assert_eq!(report_times(30.0), [30.0]);
         assert_eq!(report_times(60.0), [60.0]);
         assert_eq!(report_times(100.0), [60.0, 100.0]);
-        assert_eq!(report_times(600.0), REPORT_TIMES_S);
+        assert_eq!(report_times(600.0), [60.0, 120.0, 300.0, 600.0]);
+        assert_eq!(report_times(3600.0), REPORT_TIMES_S);
         assert_eq!(
             report_times(14_400.0),
-            [60.0, 120.0, 300.0, 600.0, 14_400.0]
+            [60.0, 120.0, 300.0, 600.0, 1800.0, 3600.0, 14_400.0]
         );
     }
 }
