@@ -35,6 +35,13 @@ pub enum NoiseLaw {
         /// Lower bound of R̂, (unit of the measurement)².
         r_min: f64,
     },
+    /// The joint extended Kalman filter of the model and of an AR(`order`) model of the differenced
+    /// measurement's coloured noise, Λ its recursively estimated innovation variance; run by
+    /// [`super::coloured::ColouredFilter`], not by [`AxisFilter`].
+    Coloured {
+        /// Order p of the AR noise model, 0–4 (0: the differenced noise taken as white).
+        order: usize,
+    },
 }
 
 /// The tilt random walk of C_b^{b0}, driven by the gyro angle random walk, seen on one axis of V^{b0}
@@ -176,6 +183,7 @@ impl AxisFilter {
             NoiseLaw::Fixed { r } => r,
             NoiseLaw::Adaptive { lambda0, .. } => lambda0,
             NoiseLaw::SageHusa { r_min } => r_min,
+            NoiseLaw::Coloured { .. } => 1.0,
         };
         AxisFilter {
             n,
@@ -361,7 +369,7 @@ impl AxisFilter {
         }
         // With disturbance states the covariance is absolute; otherwise relative to the gain's R or Λ.
         let noise_var = match (self.disturbance, self.law) {
-            (Some(_), _) | (None, NoiseLaw::SageHusa { .. }) => 1.0,
+            (Some(_), _) | (None, NoiseLaw::SageHusa { .. } | NoiseLaw::Coloured { .. }) => 1.0,
             (None, NoiseLaw::Adaptive { .. }) => self.lambda,
             (None, NoiseLaw::Fixed { .. }) => self.innovation_var,
         };

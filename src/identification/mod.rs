@@ -7,10 +7,12 @@
 //! [`reconstruct`] rebuilds the dual vector from X and solves C_{b0}^{i0} by TRIAD (eq. 17, 18).
 
 pub mod basis;
+pub mod coloured;
 pub mod filter;
 pub mod fusion;
 
 pub use basis::{Domain, Model, MAX_PARAMS};
+pub use coloured::{ColouredFilter, MAX_AR_ORDER};
 pub use filter::{AxisFilter, AxisSnapshot, Disturbance, NoiseLaw, SwayBand};
 
 use crate::earth::Earth;

@@ -1,14 +1,30 @@
-//! `akf`: the seed paper's method as we reconstruct it (§6.2): the `rls` model, with the gain
-//! computed from the recursively estimated innovation variance Λ in place of a configured R, so
-//! that no noise statistics are needed; first reconstructed vector at the initial time (eq. 18).
+//! `akf`: the seed paper's method as we reconstruct it. Per axis the paper's apparent-velocity model
+//! V^{b0} = B·[τ, τ², τ³], τ = t/T_n, and the first reconstructed vector at the initial time (eq. 18),
+//! identified by one of two laws:
 //!
-//! Valid up to about 600 s–30 min: it extrapolates the truncated cubic to t = 0, so the truncation
-//! (growing as T⁴) costs more than in `rls`. Measured on error-free `static` data with T_n = T:
-//! below 0.1″ at 600 s, 23″ of yaw and 8″ of level at 3600 s, about 200″ at 14 400 s
-//! (docs/alignment.md §13).
+//! * `joint` (default; docs/akf.md): an extended Kalman filter of B jointly with an AR model of the
+//!   coloured noise of the differenced measurement, Λ its recursively estimated innovation variance:
+//!   our reading of the paper's reference (Panuska 1980, parameter estimation with correlated noise);
+//! * `innovation` (the earlier reading, §6.2): the `rls` filter with the running mean of the squared
+//!   innovations Λ in place of a configured R.
+//!
+//! Neither needs noise statistics. Valid up to about 600 s–30 min: the t → 0 vector extrapolates the
+//! truncated cubic, so the truncation (growing as T⁴) costs more than in `rls`. Measured on error-free
+//! `static` data with T_n = T and the `innovation` law: below 0.1″ at 600 s, 23″ of yaw and 8″ of level
+//! at 3600 s, about 200″ at 14 400 s (docs/alignment.md §13).
 
 use super::{Context, IdentificationConfig};
 use crate::identification::{FirstVector, Model, NoiseLaw};
+
+/// The identification law of `akf`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AkfLaw {
+    /// The joint extended Kalman filter of the model and the AR noise model (docs/akf.md).
+    Joint,
+    /// The running innovation variance in place of R (docs/alignment.md §6.2, eq. 20).
+    Innovation,
+}
 
 /// `[method]` of `akf`.
 #[derive(
@@ -24,7 +40,13 @@ use crate::identification::{FirstVector, Model, NoiseLaw};
 pub struct AkfConfig {
     /// s, normalising time T_n of the basis (the planned alignment length).
     pub tn: f64,
-    /// (m/s)², initial innovation variance Λ_0 of the adaptive law.
+    /// joint | innovation: the joint filter of the model and the coloured noise (docs/akf.md), or the running innovation variance in place of R (§6.2).
+    pub law: AkfLaw,
+    /// joint law: order of the AR model of the differenced measurement's noise, 0-4 (0: white).
+    pub ar_order: usize,
+    /// s, joint law: step of the differenced measurement (the AR model's sampling step; 0 = every epoch).
+    pub interval_s: f64,
+    /// (m/s)², innovation law: initial innovation variance Λ_0.
     pub lambda0: f64,
     /// initial | half | current: where the first reconstructed vector is taken (t1 -> 0, t2/2, or dV/dt at t2).
     pub first: FirstVector,
@@ -34,6 +56,12 @@ impl Default for AkfConfig {
     fn default() -> Self {
         AkfConfig {
             tn: 600.0,
+            law: AkfLaw::Joint,
+            // Two resonances (a pair of poles each) for the sway bands seen on an axis; 6 and 8
+            // measured unstable on some runs (docs/akf.md).
+            ar_order: 4,
+            // 5-15 samples per period of a 5-15 s mooring sway, so the AR poles stay off the unit circle.
+            interval_s: 1.0,
             lambda0: 1.0,
             first: FirstVector::Initial,
         }
@@ -41,18 +69,54 @@ impl Default for AkfConfig {
 }
 
 impl AkfConfig {
+    /// The first value out of range, as `method.<key> ...`, if any.
+    pub fn invalid(&self) -> Option<String> {
+        if !(self.lambda0 > 0.0 && self.lambda0.is_finite()) {
+            return Some(format!(
+                "method.lambda0 = {} must be positive",
+                self.lambda0
+            ));
+        }
+        if self.ar_order > crate::identification::MAX_AR_ORDER {
+            return Some(format!(
+                "method.ar_order = {} must be at most {}",
+                self.ar_order,
+                crate::identification::MAX_AR_ORDER
+            ));
+        }
+        if !(self.interval_s >= 0.0 && self.interval_s.is_finite()) {
+            return Some(format!(
+                "method.interval_s = {} must be a finite number of seconds >= 0",
+                self.interval_s
+            ));
+        }
+        None
+    }
+
     /// Model, law and reconstruction.
     pub fn identification(&self, _ctx: &Context) -> IdentificationConfig {
+        let (law, interval_s) = match self.law {
+            AkfLaw::Joint => (
+                NoiseLaw::Coloured {
+                    order: self.ar_order,
+                },
+                self.interval_s,
+            ),
+            AkfLaw::Innovation => (
+                NoiseLaw::Adaptive {
+                    lambda0: self.lambda0,
+                    fading: 1.0,
+                },
+                0.0,
+            ),
+        };
         IdentificationConfig {
             name: "akf",
             model: Model::PolyVelocity { tn: self.tn },
-            law: NoiseLaw::Adaptive {
-                lambda0: self.lambda0,
-                fading: 1.0,
-            },
+            law,
             first: self.first,
             disturbance: None,
-            interval_s: 0.0,
+            interval_s,
             fused: false,
         }
     }

@@ -14,7 +14,7 @@ mod pkf;
 mod rls;
 mod trad;
 
-pub use akf::AkfConfig;
+pub use akf::{AkfConfig, AkfLaw};
 pub use identified::{IdentificationConfig, Identified};
 pub use oba::{Oba, ObaConfig};
 pub use pkf::PkfConfig;
@@ -22,7 +22,9 @@ pub use rls::RlsConfig;
 pub use trad::{TradConfig, Traditional};
 
 use crate::earth::{Earth, OMEGA_IE};
-use crate::identification::{AxisFilter, AxisSnapshot, Disturbance, Domain, Model};
+use crate::identification::{
+    AxisFilter, AxisSnapshot, ColouredFilter, Disturbance, Domain, Model, NoiseLaw, MAX_PARAMS,
+};
 use crate::imu::{ImuSample, SampleError};
 use crate::mechanisation::{Epoch, Mechanisation, SubsampleError};
 use crate::plausibility::{Finding, Monitor};
@@ -76,7 +78,7 @@ pub trait Solver: Send {
 pub struct AxisStage {
     axis: usize,
     model: Model,
-    filter: AxisFilter,
+    filter: AxisIdentifier,
     /// Disturbance model still to be attached (its coupling needs the first epoch's up direction).
     disturbance: Option<Disturbance>,
     /// Measurement-update interval, s (0 = every epoch).
@@ -87,7 +89,13 @@ pub struct AxisStage {
 impl AxisStage {
     /// Identification of b0 axis `axis` (0, 1, 2) as `config` says.
     pub fn new(axis: usize, config: &IdentificationConfig, earth: &Earth) -> Self {
-        let filter = AxisFilter::new(config.model.n(), &config.model.p0_sigma(earth), config.law);
+        let (n, p0) = (config.model.n(), config.model.p0_sigma(earth));
+        let filter = match config.law {
+            NoiseLaw::Coloured { order } => {
+                AxisIdentifier::Coloured(Box::new(ColouredFilter::new(n, &p0, order)))
+            }
+            law => AxisIdentifier::Plain(Box::new(AxisFilter::new(n, &p0, law))),
+        };
         AxisStage {
             axis,
             model: config.model,
@@ -102,10 +110,12 @@ impl AxisStage {
     /// returns the new snapshot, or `None` when this epoch fell inside the interval. The three axes of
     /// a method share the interval and see the same epochs, so they update in lockstep.
     pub fn update(&mut self, epoch: &Epoch) -> Option<AxisSnapshot> {
-        if let Some(d) = self.disturbance.take() {
+        if let (Some(d), AxisIdentifier::Plain(filter)) =
+            (self.disturbance.take(), &mut self.filter)
+        {
             // The tilt moves the two axes across gravity; u is the up direction of the first epoch.
             let u = epoch.v_b0.try_normalize(0.0).unwrap_or_else(Vector3::z);
-            self.filter = self.filter.clone().with_disturbance(
+            **filter = filter.as_ref().clone().with_disturbance(
                 self.model.domain(),
                 &d,
                 1.0 - u[self.axis].powi(2),
@@ -122,6 +132,30 @@ impl AxisStage {
         self.filter
             .update(epoch.t, &self.model.regressor(epoch.t), z);
         Some(self.filter.snapshot())
+    }
+}
+
+/// One axis's filter: a plain [`AxisFilter`] or the joint coloured-noise filter (boxed: their
+/// sizes differ by kilobytes).
+#[derive(Debug, Clone, PartialEq)]
+enum AxisIdentifier {
+    Plain(Box<AxisFilter>),
+    Coloured(Box<ColouredFilter>),
+}
+
+impl AxisIdentifier {
+    fn update(&mut self, t: f64, h: &[f64; MAX_PARAMS], z: f64) {
+        match self {
+            AxisIdentifier::Plain(f) => f.update(t, h, z),
+            AxisIdentifier::Coloured(f) => f.update(t, h, z),
+        }
+    }
+
+    fn snapshot(&self) -> AxisSnapshot {
+        match self {
+            AxisIdentifier::Plain(f) => f.snapshot(),
+            AxisIdentifier::Coloured(f) => f.snapshot(),
+        }
     }
 }
 
@@ -325,11 +359,8 @@ impl MethodConfig {
             return Err(MethodError::Invalid(format!("method.tn: {e}")));
         }
         if let MethodConfig::Akf(c) = self {
-            if !(c.lambda0 > 0.0 && c.lambda0.is_finite()) {
-                return Err(MethodError::Invalid(format!(
-                    "method.lambda0 = {} must be positive",
-                    c.lambda0
-                )));
+            if let Some(e) = c.invalid() {
+                return Err(MethodError::Invalid(e));
             }
         }
         if let MethodConfig::Pkf(c) = self {

@@ -1,0 +1,335 @@
+//! One axis's joint identification of the model parameters and of an autoregressive model of the
+//! coloured measurement noise (docs/akf.md; our reading of the seed paper's reference, Panuska 1980).
+//!
+//! The measurement z_k (one axis of V^{b0}, m/s) is z_k = H_k X + n_k with coloured n_k: the
+//! velocity random walk makes n a random walk, the tilt random walk (gyro angle random walk seen
+//! through g) an integrated one, and an unmodelled constant (the sway velocity at t0) is a random
+//! walk with no steps. So the filter works on the differenced measurement
+//! Δz_k = z_k − z_{k−1} = ΔH_k X + u_k and models the differenced noise as AR(p),
+//! u_k = Σ_j a_j u_{k−j} + w_k with w white of variance Λ. With c_0 = 1, c_j = −a_j the whitened
+//! measurement is bilinear in X and a:
+//!
+//! ```text
+//! Σ_j c_j Δz_{k−j} = (Σ_j c_j ΔH_{k−j}) X + w_k,      u_{k−j} = Δz_{k−j} − ΔH_{k−j} X
+//! ```
+//!
+//! An extended filter linearises this once per update at the estimate of that time and keeps the
+//! information it computed with a wrong a forever; on synthetic data that made it overconfident
+//! (docs/akf.md). Here the lagged cross-products of (ΔH, Δz) are kept instead — O(1) numbers,
+//! whatever the length — so that at every update X is re-solved exactly for the current â
+//! (generalised least squares), and â from the residual autocovariances at that X̂: the joint
+//! least squares of the bilinear model by one alternation per update, warm-started. Λ is the
+//! whitened residuals' variance; the covariance of X̂ is Λ·(Σ c_i c_j M_ij)⁻¹. No noise statistic
+//! is configured.
+
+// Index loops mirror the sums over lags and the matrix equations.
+#![allow(clippy::needless_range_loop)]
+
+use super::basis::MAX_PARAMS;
+use super::filter::AxisSnapshot;
+use nalgebra::{Complex, SMatrix, SVector};
+
+type Complex64 = Complex<f64>;
+
+/// Highest order of the noise model.
+pub const MAX_AR_ORDER: usize = 4;
+/// Multiples of ε·Σ Δz² below which a residual sum is rounding (the sums cancel to that level).
+const ROUNDING_EPS: f64 = 16.0;
+/// Lags 0..=p.
+const MAX_LAGS: usize = MAX_AR_ORDER + 1;
+
+type MatX = SMatrix<f64, MAX_PARAMS, MAX_PARAMS>;
+type VecX = SVector<f64, MAX_PARAMS>;
+type MatA = SMatrix<f64, MAX_AR_ORDER, MAX_AR_ORDER>;
+type VecA = SVector<f64, MAX_AR_ORDER>;
+
+/// One axis's joint identification of the parameters X (n ≤ [`MAX_PARAMS`]) and the AR(p)
+/// coefficients a (p ≤ [`MAX_AR_ORDER`]) of the differenced measurement's noise.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColouredFilter {
+    n: usize,
+    order: usize,
+    /// Prior information 1/σ0² per parameter, used only while the data leave X undetermined.
+    prior: [f64; MAX_PARAMS],
+    /// The previous update's measurement and regressor (the differencing's reference).
+    prev: Option<(f64, [f64; MAX_PARAMS])>,
+    /// Time of the first update and of the latest, s (the span of the data and the step).
+    t_first: Option<f64>,
+    t_last: f64,
+    /// Latest step between updates, s.
+    dt: f64,
+    /// The last p differences (Δz, ΔH), newest first.
+    past: [(f64, [f64; MAX_PARAMS]); MAX_AR_ORDER],
+    /// How many of `past` hold data.
+    filled: usize,
+    /// M_ij = Σ_k ΔH_{k−i}ᵀ ΔH_{k−j}.
+    m: [[MatX; MAX_LAGS]; MAX_LAGS],
+    /// N_ij = Σ_k ΔH_{k−i}ᵀ Δz_{k−j}.
+    nv: [[VecX; MAX_LAGS]; MAX_LAGS],
+    /// S_ij = Σ_k Δz_{k−i} Δz_{k−j}.
+    s: [[f64; MAX_LAGS]; MAX_LAGS],
+    /// Terms in the sums.
+    count: u64,
+    /// X̂ (first n).
+    x: VecX,
+    /// â (first p).
+    a: VecA,
+    /// Λ, the whitened residuals' variance, (unit of z)².
+    lambda: f64,
+    /// (Σ c_i c_j M_ij + prior)⁻¹ at â, relative to Λ.
+    p: MatX,
+}
+
+impl ColouredFilter {
+    /// A filter of `n` model parameters with prior 1σ `p0_sigma` about X = 0 (relative to unit
+    /// noise: only a diffuse prior is meaningful) and an AR noise model of order `order` ≤
+    /// [`MAX_AR_ORDER`] (0: the differenced noise is taken as white).
+    pub fn new(n: usize, p0_sigma: &[f64; MAX_PARAMS], order: usize) -> Self {
+        let n = n.min(MAX_PARAMS);
+        let prior = std::array::from_fn(|j| {
+            if j < n && p0_sigma[j] > 0.0 {
+                1.0 / (p0_sigma[j] * p0_sigma[j])
+            } else {
+                0.0
+            }
+        });
+        let mut p = MatX::zeros();
+        for j in 0..n {
+            p[(j, j)] = p0_sigma[j] * p0_sigma[j];
+        }
+        ColouredFilter {
+            n,
+            order: order.min(MAX_AR_ORDER),
+            prior,
+            prev: None,
+            t_first: None,
+            t_last: 0.0,
+            dt: 0.0,
+            past: [(0.0, [0.0; MAX_PARAMS]); MAX_AR_ORDER],
+            filled: 0,
+            m: [[MatX::zeros(); MAX_LAGS]; MAX_LAGS],
+            nv: [[VecX::zeros(); MAX_LAGS]; MAX_LAGS],
+            s: [[0.0; MAX_LAGS]; MAX_LAGS],
+            count: 0,
+            x: VecX::zeros(),
+            a: VecA::zeros(),
+            lambda: 0.0,
+            p,
+        }
+    }
+
+    /// One measurement at time `t` (s since t0) with regressor `h` (first n entries) and
+    /// measurement `z`. The first call only stores the differencing's reference; the sums start
+    /// once p earlier differences exist.
+    pub fn update(&mut self, t: f64, h: &[f64; MAX_PARAMS], z: f64) {
+        self.t_first.get_or_insert(t);
+        self.dt = t - self.t_last;
+        self.t_last = t;
+        let Some((z_prev, h_prev)) = self.prev.replace((z, *h)) else {
+            return;
+        };
+        let dz = z - z_prev;
+        let dh: [f64; MAX_PARAMS] =
+            std::array::from_fn(|c| if c < self.n { h[c] - h_prev[c] } else { 0.0 });
+        let p = self.order;
+        if self.filled == p {
+            // Lag 0 is this difference, lag j the j-th before it.
+            let lag = |j: usize| if j == 0 { (dz, dh) } else { self.past[j - 1] };
+            let lags: [(f64, [f64; MAX_PARAMS]); MAX_LAGS] = std::array::from_fn(|j| {
+                if j <= p {
+                    lag(j)
+                } else {
+                    (0.0, [0.0; MAX_PARAMS])
+                }
+            });
+            for i in 0..=p {
+                let hi = VecX::from(lags[i].1);
+                for j in 0..=p {
+                    let hj = VecX::from(lags[j].1);
+                    self.m[i][j] += hi * hj.transpose();
+                    self.nv[i][j] += hi * lags[j].0;
+                    self.s[i][j] += lags[i].0 * lags[j].0;
+                }
+            }
+            self.count += 1;
+            self.solve();
+        }
+        if p > 0 {
+            self.past.copy_within(0..p - 1, 1);
+            self.past[0] = (dz, dh);
+            self.filled = (self.filled + 1).min(p);
+        }
+    }
+
+    /// c = [1, −a_1, …, −a_p].
+    fn c(&self) -> [f64; MAX_LAGS] {
+        std::array::from_fn(|j| match j {
+            0 => 1.0,
+            j if j <= self.order => -self.a[j - 1],
+            _ => 0.0,
+        })
+    }
+
+    /// X̂ and its relative covariance for the current â (generalised least squares); false if singular.
+    fn solve_x(&mut self) -> bool {
+        let (n, c) = (self.n, self.c());
+        let mut g = MatX::zeros();
+        let mut r = VecX::zeros();
+        for i in 0..=self.order {
+            for j in 0..=self.order {
+                g += self.m[i][j] * (c[i] * c[j]);
+                r += self.nv[i][j] * (c[i] * c[j]);
+            }
+        }
+        for j in n..MAX_PARAMS {
+            // Inactive parameters: an identity block keeps the padded system regular.
+            g[(j, j)] = 1.0;
+        }
+        // The data alone once they determine X; the diffuse prior only while they do not.
+        let ch = g.cholesky().or_else(|| {
+            for j in 0..n {
+                g[(j, j)] += self.prior[j];
+            }
+            g.cholesky()
+        });
+        match ch {
+            Some(ch) => {
+                let inv = ch.inverse();
+                let mut x = inv * r;
+                for j in n..MAX_PARAMS {
+                    x[j] = 0.0;
+                }
+                self.x = x;
+                self.p = inv;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// `a` with every pole z_i kept at least Δt/span from z = 1: a noise component whose memory
+    /// exceeds the span of the data cannot be told from the model's own smooth terms (a pole at 1
+    /// makes the first column of ΔH unobservable, c(1) = Π(1 − z_i) = 0), so the noise model may
+    /// not claim one. A pole closer than that is moved away from 1 along the line through it;
+    /// oscillatory poles (the sway) away from z = 1 are untouched.
+    fn within_span(&self, a: VecA) -> VecA {
+        let p = self.order;
+        let span = self.t_last - self.t_first.unwrap_or(self.t_last);
+        if span <= 0.0 || self.dt <= 0.0 {
+            return VecA::zeros();
+        }
+        let d_min = self.dt / span;
+        // Companion matrix of z^p − a_1 z^{p−1} − … − a_p (its eigenvalues are the poles).
+        let mut comp = MatA::zeros();
+        for j in 0..p {
+            comp[(0, j)] = a[j];
+        }
+        for j in 1..p {
+            comp[(j, j - 1)] = 1.0;
+        }
+        let poles = comp.complex_eigenvalues();
+        let one = Complex64::new(1.0, 0.0);
+        if poles.iter().take(p).all(|z| (one - z).norm() >= d_min) {
+            return a;
+        }
+        // Rebuild Π (z − z_i) from the moved poles; conjugate pairs stay pairs, so it is real.
+        let mut poly = [Complex64::new(0.0, 0.0); MAX_LAGS];
+        poly[0] = one;
+        for (k, z) in poles.iter().take(p).enumerate() {
+            let gap = one - z;
+            let z = if gap.norm() < d_min {
+                if gap.norm() > 0.0 {
+                    one - gap * (d_min / gap.norm())
+                } else {
+                    Complex64::new(1.0 - d_min, 0.0)
+                }
+            } else {
+                *z
+            };
+            for j in (1..=k + 1).rev() {
+                poly[j] = poly[j] - z * poly[j - 1];
+            }
+        }
+        // z^p + poly_1 z^{p−1} + … = z^p − a_1 z^{p−1} − …
+        VecA::from_fn(|j, _| if j < p { -poly[j + 1].re } else { 0.0 })
+    }
+
+    /// Residual autocovariance R_ij = Σ u_{k−i} u_{k−j} at X̂.
+    fn residual_cov(&self, i: usize, j: usize) -> f64 {
+        let x = &self.x;
+        self.s[i][j] - x.dot(&self.nv[i][j]) - x.dot(&self.nv[j][i])
+            + (x.transpose() * self.m[i][j] * x)[0]
+    }
+
+    /// The rounding of a residual sum computed from the sums of squares: a few ε of Σ Δz².
+    fn rounding(&self) -> f64 {
+        ROUNDING_EPS * f64::EPSILON * self.s[0][0]
+    }
+
+    /// One alternation: X̂ at the previous â, â at that X̂, X̂ again at the new â; then Λ.
+    fn solve(&mut self) {
+        let (n, p) = (self.n, self.order);
+        if !self.solve_x() {
+            return;
+        }
+        // â once the residuals have degrees of freedom beyond the model and the noise model.
+        if p > 0 && self.count > (n + 2 * p) as u64 {
+            let mut u = MatA::identity();
+            let mut v = VecA::zeros();
+            for i in 0..p {
+                for j in 0..p {
+                    u[(i, j)] = self.residual_cov(i + 1, j + 1);
+                }
+                v[i] = self.residual_cov(0, i + 1);
+            }
+            // Residuals at the rounding of the sums (noise-free data): nothing to model.
+            let a = if (0..p).all(|i| u[(i, i)] > self.rounding()) {
+                u.cholesky().map(|ch| ch.solve(&v))
+            } else {
+                Some(VecA::zeros())
+            };
+            if let Some(a) = a.filter(|a| a.iter().all(|v| v.is_finite())) {
+                self.a = self.within_span(a);
+                self.solve_x();
+            }
+        }
+        // Λ = Σ w² / (terms − parameters), Σ w² = Σ_ij c_i c_j R_ij.
+        let c = self.c();
+        let mut sw = 0.0;
+        for i in 0..=p {
+            for j in 0..=p {
+                sw += c[i] * c[j] * self.residual_cov(i, j);
+            }
+        }
+        let dof = self.count.saturating_sub((n + p) as u64).max(1) as f64;
+        self.lambda = sw.max(self.rounding()) / dof;
+    }
+
+    /// The noise model's AR coefficients a_1..a_p (zero until estimated).
+    pub fn ar(&self) -> [f64; MAX_AR_ORDER] {
+        std::array::from_fn(|j| self.a[j])
+    }
+
+    /// Λ, the variance of the whitened residuals, (unit of z)² (0 before the first estimate).
+    pub fn innovation_variance(&self) -> f64 {
+        self.lambda
+    }
+
+    /// The model parameters and their covariance (relative to Λ).
+    pub fn snapshot(&self) -> AxisSnapshot {
+        let mut x = [0.0; MAX_PARAMS];
+        let mut p = [[0.0; MAX_PARAMS]; MAX_PARAMS];
+        for r in 0..self.n {
+            x[r] = self.x[r];
+            for c in 0..self.n {
+                p[r][c] = self.p[(r, c)];
+            }
+        }
+        AxisSnapshot {
+            n: self.n,
+            x,
+            p,
+            noise_var: self.lambda,
+        }
+    }
+}
