@@ -247,11 +247,35 @@ impl ColouredFilter {
                 *z
             };
             for j in (1..=k + 1).rev() {
-                poly[j] = poly[j] - z * poly[j - 1];
+                poly[j] -= z * poly[j - 1];
             }
         }
         // z^p + poly_1 z^{p−1} + … = z^p − a_1 z^{p−1} − …
         VecA::from_fn(|j, _| if j < p { -poly[j + 1].re } else { 0.0 })
+    }
+
+    /// `a` with the whitening filter's gain at zero frequency, c(1) = 1 − Σ a_j, kept at least
+    /// (Δt/span)^(1/4): the noise model may give the differenced noise a long-run σ at most N^(1/4)
+    /// times its innovation σ (N = span/Δt updates). A random walk over the span reaches N^(1/2),
+    /// but at that bound the deterministic misfit of error-free data was taken for noise (12″ of yaw
+    /// on error-free `sway`, docs/akf.md); the bound halfway (in log) between white and it holds.
+    /// Low-frequency content beyond it belongs to the model. The sum is moved to the bound by the
+    /// smallest change of a (equal shares).
+    fn bounded_dc_gain(&self, mut a: VecA) -> VecA {
+        let p = self.order;
+        let span = self.t_last - self.t_first.unwrap_or(self.t_last);
+        if p == 0 || span <= 0.0 || self.dt <= 0.0 {
+            return a;
+        }
+        let c1_min = (self.dt / span).powf(0.25);
+        let c1 = 1.0 - a.iter().take(p).sum::<f64>();
+        if c1 < c1_min {
+            let shift = (c1_min - c1) / p as f64;
+            for j in 0..p {
+                a[j] -= shift;
+            }
+        }
+        a
     }
 
     /// Residual autocovariance R_ij = Σ u_{k−i} u_{k−j} at X̂.
@@ -289,7 +313,7 @@ impl ColouredFilter {
                 Some(VecA::zeros())
             };
             if let Some(a) = a.filter(|a| a.iter().all(|v| v.is_finite())) {
-                self.a = self.within_span(a);
+                self.a = self.bounded_dc_gain(self.within_span(a));
                 self.solve_x();
             }
         }
