@@ -27,7 +27,7 @@
 
 use super::basis::MAX_PARAMS;
 use super::filter::AxisSnapshot;
-use nalgebra::{Complex, SMatrix, SVector};
+use nalgebra::{linalg::Schur, Complex, SMatrix, SVector};
 
 type Complex64 = Complex<f64>;
 
@@ -35,6 +35,9 @@ type Complex64 = Complex<f64>;
 pub const MAX_AR_ORDER: usize = 4;
 /// Multiples of ε·Σ Δz² below which a residual sum is rounding (the sums cancel to that level).
 const ROUNDING_EPS: f64 = 16.0;
+/// Iterations allowed to the Schur decomposition of the AR companion matrix (it converges in a few
+/// per pole; the bound only keeps a pathological one from looping).
+const SCHUR_MAX_ITERATIONS: usize = 1000;
 /// Lags 0..=p.
 const MAX_LAGS: usize = MAX_AR_ORDER + 1;
 
@@ -227,15 +230,23 @@ impl ColouredFilter {
         for j in 1..p {
             comp[(j, j - 1)] = 1.0;
         }
-        let poles = comp.complex_eigenvalues();
+        if a.iter().all(|&v| v == 0.0) {
+            return a;
+        }
+        // Bounded iterations; a companion whose poles do not converge is not used (white noise).
+        let Some(schur) = Schur::try_new(comp, f64::EPSILON, SCHUR_MAX_ITERATIONS) else {
+            return VecA::zeros();
+        };
+        // The padding adds poles at 0, which are never moved and only shift the coefficients.
+        let poles = schur.complex_eigenvalues();
         let one = Complex64::new(1.0, 0.0);
-        if poles.iter().take(p).all(|z| (one - z).norm() >= d_min) {
+        if poles.iter().all(|z| (one - z).norm() >= d_min) {
             return a;
         }
         // Rebuild Π (z − z_i) from the moved poles; conjugate pairs stay pairs, so it is real.
         let mut poly = [Complex64::new(0.0, 0.0); MAX_LAGS];
         poly[0] = one;
-        for (k, z) in poles.iter().take(p).enumerate() {
+        for (k, z) in poles.iter().enumerate() {
             let gap = one - z;
             let z = if gap.norm() < d_min {
                 if gap.norm() > 0.0 {
