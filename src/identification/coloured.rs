@@ -61,10 +61,8 @@ pub struct ColouredFilter {
     t_last: f64,
     /// Latest step between updates, s.
     dt: f64,
-    /// The last p differences (Δz, ΔH), newest first.
+    /// The last p differences (Δz, ΔH), newest first (zero before the first).
     past: [(f64, [f64; MAX_PARAMS]); MAX_AR_ORDER],
-    /// How many of `past` hold data.
-    filled: usize,
     /// M_ij = Σ_k ΔH_{k−i}ᵀ ΔH_{k−j}.
     m: [[MatX; MAX_LAGS]; MAX_LAGS],
     /// N_ij = Σ_k ΔH_{k−i}ᵀ Δz_{k−j}.
@@ -109,7 +107,6 @@ impl ColouredFilter {
             t_last: 0.0,
             dt: 0.0,
             past: [(0.0, [0.0; MAX_PARAMS]); MAX_AR_ORDER],
-            filled: 0,
             m: [[MatX::zeros(); MAX_LAGS]; MAX_LAGS],
             nv: [[VecX::zeros(); MAX_LAGS]; MAX_LAGS],
             s: [[0.0; MAX_LAGS]; MAX_LAGS],
@@ -122,8 +119,7 @@ impl ColouredFilter {
     }
 
     /// One measurement at time `t` (s since t0) with regressor `h` (first n entries) and
-    /// measurement `z`. The first call only stores the differencing's reference; the sums start
-    /// once p earlier differences exist.
+    /// measurement `z`. The first call only stores the differencing's reference.
     pub fn update(&mut self, t: f64, h: &[f64; MAX_PARAMS], z: f64) {
         self.t_first.get_or_insert(t);
         self.dt = t - self.t_last;
@@ -135,32 +131,30 @@ impl ColouredFilter {
         let dh: [f64; MAX_PARAMS] =
             std::array::from_fn(|c| if c < self.n { h[c] - h_prev[c] } else { 0.0 });
         let p = self.order;
-        if self.filled == p {
-            // Lag 0 is this difference, lag j the j-th before it.
-            let lag = |j: usize| if j == 0 { (dz, dh) } else { self.past[j - 1] };
-            let lags: [(f64, [f64; MAX_PARAMS]); MAX_LAGS] = std::array::from_fn(|j| {
-                if j <= p {
-                    lag(j)
-                } else {
-                    (0.0, [0.0; MAX_PARAMS])
-                }
-            });
-            for i in 0..=p {
-                let hi = VecX::from(lags[i].1);
-                for j in 0..=p {
-                    let hj = VecX::from(lags[j].1);
-                    self.m[i][j] += hi * hj.transpose();
-                    self.nv[i][j] += hi * lags[j].0;
-                    self.s[i][j] += lags[i].0 * lags[j].0;
-                }
+        // Lag 0 is this difference, lag j the j-th before it; differences before the first are
+        // taken as zero (prewindowing), so the sums start with the first difference.
+        let lag = |j: usize| if j == 0 { (dz, dh) } else { self.past[j - 1] };
+        let lags: [(f64, [f64; MAX_PARAMS]); MAX_LAGS] = std::array::from_fn(|j| {
+            if j <= p {
+                lag(j)
+            } else {
+                (0.0, [0.0; MAX_PARAMS])
             }
-            self.count += 1;
-            self.solve();
+        });
+        for i in 0..=p {
+            let hi = VecX::from(lags[i].1);
+            for j in 0..=p {
+                let hj = VecX::from(lags[j].1);
+                self.m[i][j] += hi * hj.transpose();
+                self.nv[i][j] += hi * lags[j].0;
+                self.s[i][j] += lags[i].0 * lags[j].0;
+            }
         }
+        self.count += 1;
+        self.solve();
         if p > 0 {
             self.past.copy_within(0..p - 1, 1);
             self.past[0] = (dz, dh);
-            self.filled = (self.filled + 1).min(p);
         }
     }
 
