@@ -61,8 +61,10 @@ pub struct ColouredFilter {
     t_last: f64,
     /// Latest step between updates, s.
     dt: f64,
-    /// The last p differences (Δz, ΔH), newest first (zero before the first).
+    /// The last p differences (Δz, ΔH), newest first.
     past: [(f64, [f64; MAX_PARAMS]); MAX_AR_ORDER],
+    /// How many of `past` hold data.
+    filled: usize,
     /// M_ij = Σ_k ΔH_{k−i}ᵀ ΔH_{k−j}.
     m: [[MatX; MAX_LAGS]; MAX_LAGS],
     /// N_ij = Σ_k ΔH_{k−i}ᵀ Δz_{k−j}.
@@ -71,6 +73,10 @@ pub struct ColouredFilter {
     s: [[f64; MAX_LAGS]; MAX_LAGS],
     /// Terms in the sums.
     count: u64,
+    /// Σ ΔH_kᵀ ΔH_k, Σ ΔH_kᵀ Δz_k, Σ Δz_k² and the count over every difference: until the AR fit
+    /// starts (a = 0) X̂ and Λ come from them, white differenced least squares that also use the
+    /// first p differences, whose lags do not exist.
+    early: (MatX, VecX, f64, u64),
     /// X̂ (first n).
     x: VecX,
     /// â (first p).
@@ -107,10 +113,12 @@ impl ColouredFilter {
             t_last: 0.0,
             dt: 0.0,
             past: [(0.0, [0.0; MAX_PARAMS]); MAX_AR_ORDER],
+            filled: 0,
             m: [[MatX::zeros(); MAX_LAGS]; MAX_LAGS],
             nv: [[VecX::zeros(); MAX_LAGS]; MAX_LAGS],
             s: [[0.0; MAX_LAGS]; MAX_LAGS],
             count: 0,
+            early: (MatX::zeros(), VecX::zeros(), 0.0, 0),
             x: VecX::zeros(),
             a: VecA::zeros(),
             lambda: 0.0,
@@ -119,7 +127,8 @@ impl ColouredFilter {
     }
 
     /// One measurement at time `t` (s since t0) with regressor `h` (first n entries) and
-    /// measurement `z`. The first call only stores the differencing's reference.
+    /// measurement `z`. The first call only stores the differencing's reference; the sums start
+    /// once p earlier differences exist.
     pub fn update(&mut self, t: f64, h: &[f64; MAX_PARAMS], z: f64) {
         self.t_first.get_or_insert(t);
         self.dt = t - self.t_last;
@@ -131,30 +140,40 @@ impl ColouredFilter {
         let dh: [f64; MAX_PARAMS] =
             std::array::from_fn(|c| if c < self.n { h[c] - h_prev[c] } else { 0.0 });
         let p = self.order;
-        // Lag 0 is this difference, lag j the j-th before it; differences before the first are
-        // taken as zero (prewindowing), so the sums start with the first difference.
-        let lag = |j: usize| if j == 0 { (dz, dh) } else { self.past[j - 1] };
-        let lags: [(f64, [f64; MAX_PARAMS]); MAX_LAGS] = std::array::from_fn(|j| {
-            if j <= p {
-                lag(j)
-            } else {
-                (0.0, [0.0; MAX_PARAMS])
+        if self.filled == p {
+            // Lag 0 is this difference, lag j the j-th before it.
+            let lag = |j: usize| if j == 0 { (dz, dh) } else { self.past[j - 1] };
+            let lags: [(f64, [f64; MAX_PARAMS]); MAX_LAGS] = std::array::from_fn(|j| {
+                if j <= p {
+                    lag(j)
+                } else {
+                    (0.0, [0.0; MAX_PARAMS])
+                }
+            });
+            for i in 0..=p {
+                let hi = VecX::from(lags[i].1);
+                for j in 0..=p {
+                    let hj = VecX::from(lags[j].1);
+                    self.m[i][j] += hi * hj.transpose();
+                    self.nv[i][j] += hi * lags[j].0;
+                    self.s[i][j] += lags[i].0 * lags[j].0;
+                }
             }
-        });
-        for i in 0..=p {
-            let hi = VecX::from(lags[i].1);
-            for j in 0..=p {
-                let hj = VecX::from(lags[j].1);
-                self.m[i][j] += hi * hj.transpose();
-                self.nv[i][j] += hi * lags[j].0;
-                self.s[i][j] += lags[i].0 * lags[j].0;
-            }
+            self.count += 1;
+            self.solve();
         }
-        self.count += 1;
-        self.solve();
+        let hv = VecX::from(dh);
+        self.early.0 += hv * hv.transpose();
+        self.early.1 += hv * dz;
+        self.early.2 += dz * dz;
+        self.early.3 += 1;
+        if !self.ar_started() {
+            self.solve_early();
+        }
         if p > 0 {
             self.past.copy_within(0..p - 1, 1);
             self.past[0] = (dz, dh);
+            self.filled = (self.filled + 1).min(p);
         }
     }
 
@@ -283,6 +302,33 @@ impl ColouredFilter {
         a
     }
 
+    /// Whether the AR fit has started: the lagged sums have degrees of freedom beyond the model and
+    /// the noise model (more than n + 2p terms). Never for p = 0, whose sums equal the early ones.
+    fn ar_started(&self) -> bool {
+        self.order > 0 && self.count > (self.n + 2 * self.order) as u64
+    }
+
+    /// X̂ and Λ from every difference as white differenced least squares (a = 0).
+    fn solve_early(&mut self) {
+        let n = self.n;
+        let mut g = self.early.0;
+        for j in 0..MAX_PARAMS {
+            g[(j, j)] += if j < n { self.prior[j] } else { 1.0 };
+        }
+        if let Some(ch) = g.cholesky() {
+            let inv = ch.inverse();
+            self.x = inv * self.early.1;
+            for j in n..MAX_PARAMS {
+                self.x[j] = 0.0;
+            }
+            self.p = inv;
+            let (x, (m, nv, ss, k)) = (&self.x, &self.early);
+            let sw = ss - 2.0 * x.dot(nv) + (x.transpose() * m * x)[0];
+            let dof = k.saturating_sub(n as u64).max(1) as f64;
+            self.lambda = sw.max(ROUNDING_EPS * f64::EPSILON * ss) / dof;
+        }
+    }
+
     /// Residual autocovariance R_ij = Σ u_{k−i} u_{k−j} at X̂.
     fn residual_cov(&self, i: usize, j: usize) -> f64 {
         let x = &self.x;
@@ -298,11 +344,14 @@ impl ColouredFilter {
     /// One alternation: X̂ at the previous â, â at that X̂, X̂ again at the new â; then Λ.
     fn solve(&mut self) {
         let (n, p) = (self.n, self.order);
+        if !self.ar_started() {
+            return;
+        }
         if !self.solve_x() {
             return;
         }
         // â once the residuals have degrees of freedom beyond the model and the noise model.
-        if p > 0 && self.count > (n + 2 * p) as u64 {
+        if p > 0 {
             let mut u = MatA::identity();
             let mut v = VecA::zeros();
             for i in 0..p {
