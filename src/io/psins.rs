@@ -96,14 +96,9 @@ fn numbers<const N: usize>(
 /// Streaming reader of the PSINS `[wm vm t]` matrix as text (module doc): yields records in file
 /// order, or the first syntax error with its line.
 pub struct PsinsMatrixReader<R: BufRead> {
-    lines: TextLines<R>,
-    /// The first data line, read while looking for comments before it.
-    pending: Option<(usize, String)>,
+    stream: RowStream<R>,
     metadata: CsvMetadata,
     convention: ImuConvention,
-    intervals: Intervals,
-    ready: VecDeque<ImuRecord>,
-    failed: bool,
 }
 
 impl<R: BufRead> PsinsMatrixReader<R> {
@@ -126,13 +121,9 @@ impl<R: BufRead> PsinsMatrixReader<R> {
             }
         };
         Ok(PsinsMatrixReader {
-            lines,
-            pending,
+            stream: RowStream::new(lines, pending),
             metadata,
             convention,
-            intervals: Intervals::new(SampleKind::Increment),
-            ready: VecDeque::with_capacity(2),
-            failed: false,
         })
     }
 
@@ -141,7 +132,8 @@ impl<R: BufRead> PsinsMatrixReader<R> {
         self.metadata
     }
 
-    fn row(&self, line_no: usize, line: &str) -> Result<Row, FormatError> {
+    /// One line of the matrix as a row (its time and increments, converted by `convention`).
+    fn row(convention: &ImuConvention, line_no: usize, line: &str) -> Result<Row, FormatError> {
         let (v, _) = numbers(line_no, line, &MATRIX_COLUMNS, 7..=7)?;
         let t_ns = match to_ns(v[6]) {
             Some(ns) if v[6].is_finite() => ns,
@@ -150,13 +142,60 @@ impl<R: BufRead> PsinsMatrixReader<R> {
                 return Err(format_error(line_no, Some("t"), &msg));
             }
         };
-        let (gyro, accel) = self
-            .convention
-            .convert([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
+        let (gyro, accel) = convention.convert([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
         Ok((line_no, t_ns, gyro, accel))
     }
+}
 
-    fn read_next(&mut self) -> Option<Result<ImuRecord, IoError>> {
+impl<R: BufRead> Iterator for PsinsMatrixReader<R> {
+    type Item = Result<ImuRecord, IoError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let convention = self.convention;
+        self.stream
+            .next(|n, line| PsinsMatrixReader::<R>::row(&convention, n, line))
+    }
+}
+
+/// The sample lines of a PSINS text file turned into records in file order (the interval rule of
+/// the CSV reader), the loop both readers share; after an error it yields nothing more.
+struct RowStream<R: BufRead> {
+    lines: TextLines<R>,
+    /// A data line already read (while looking for the comments before it).
+    pending: Option<(usize, String)>,
+    intervals: Intervals,
+    ready: VecDeque<ImuRecord>,
+    failed: bool,
+}
+
+impl<R: BufRead> RowStream<R> {
+    fn new(lines: TextLines<R>, pending: Option<(usize, String)>) -> RowStream<R> {
+        RowStream {
+            lines,
+            pending,
+            intervals: Intervals::new(SampleKind::Increment),
+            ready: VecDeque::with_capacity(2),
+            failed: false,
+        }
+    }
+
+    /// The next record, each sample line parsed by `row`.
+    fn next(
+        &mut self,
+        mut row: impl FnMut(usize, &str) -> Result<Row, FormatError>,
+    ) -> Option<Result<ImuRecord, IoError>> {
+        if self.failed {
+            return None;
+        }
+        let result = self.read_next(&mut row);
+        self.failed = matches!(result, Some(Err(_)));
+        result
+    }
+
+    fn read_next(
+        &mut self,
+        row: &mut impl FnMut(usize, &str) -> Result<Row, FormatError>,
+    ) -> Option<Result<ImuRecord, IoError>> {
         loop {
             if let Some(record) = self.ready.pop_front() {
                 return Some(Ok(record));
@@ -169,7 +208,7 @@ impl<R: BufRead> PsinsMatrixReader<R> {
             if skipped(&line) {
                 continue;
             }
-            let row = match self.row(n, &line) {
+            let row = match row(n, &line) {
                 Ok(row) => row,
                 Err(e) => return Some(Err(e.into())),
             };
@@ -178,19 +217,6 @@ impl<R: BufRead> PsinsMatrixReader<R> {
                 return Some(Err(e.into()));
             }
         }
-    }
-}
-
-impl<R: BufRead> Iterator for PsinsMatrixReader<R> {
-    type Item = Result<ImuRecord, IoError>;
-
-    fn next(&mut self) -> Option<Self::Item> {
-        if self.failed {
-            return None;
-        }
-        let result = self.read_next();
-        self.failed = matches!(result, Some(Err(_)));
-        result
     }
 }
 
@@ -250,7 +276,13 @@ const SAMPLE_FIELDS: [&str; 7] = ["gx", "gy", "gz", "ax", "ay", "az", "dt_us"];
 /// Streaming reader of the PSINS compact SIMU log (module doc): the header, then records in file
 /// order, or the first syntax error with its line.
 pub struct PsinsImuReader<R: BufRead> {
-    lines: TextLines<R>,
+    stream: RowStream<R>,
+    samples: SampleLines,
+}
+
+/// How a compact log's sample lines become rows: the header's scales and time base, and what the
+/// lines so far fixed (their width, the count, the summed dither).
+struct SampleLines {
     header: PsinsImuHeader,
     body_frame: BodyFrame,
     /// Per count: rad, m/s.
@@ -261,9 +293,6 @@ pub struct PsinsImuReader<R: BufRead> {
     /// Samples read, and the dither summed so far, µs.
     samples: u64,
     dither_us: f64,
-    intervals: Intervals,
-    ready: VecDeque<ImuRecord>,
-    failed: bool,
 }
 
 impl<R: BufRead> PsinsImuReader<R> {
@@ -328,25 +357,26 @@ impl<R: BufRead> PsinsImuReader<R> {
         };
         let accel_unit = 1e-6 * header.g_mps2;
         Ok(PsinsImuReader {
-            lines,
-            header,
-            body_frame,
-            gyro_scale: header.gyro_scale_arcsec.map(|x| x * ARCSEC),
-            accel_scale: header.accel_scale_ug_s.map(|x| x * accel_unit),
-            width: None,
-            samples: 0,
-            dither_us: 0.0,
-            intervals: Intervals::new(SampleKind::Increment),
-            ready: VecDeque::with_capacity(2),
-            failed: false,
+            stream: RowStream::new(lines, None),
+            samples: SampleLines {
+                header,
+                body_frame,
+                gyro_scale: header.gyro_scale_arcsec.map(|x| x * ARCSEC),
+                accel_scale: header.accel_scale_ug_s.map(|x| x * accel_unit),
+                width: None,
+                samples: 0,
+                dither_us: 0.0,
+            },
         })
     }
 
     /// The header.
     pub fn header(&self) -> PsinsImuHeader {
-        self.header
+        self.samples.header
     }
+}
 
+impl SampleLines {
     fn row(&mut self, line_no: usize, line: &str) -> Result<Row, FormatError> {
         let (v, n) = match self.width {
             None => {
@@ -388,42 +418,14 @@ impl<R: BufRead> PsinsImuReader<R> {
         .convert(scaled(0, &self.gyro_scale), scaled(3, &self.accel_scale));
         Ok((line_no, t_ns, gyro, accel))
     }
-
-    fn read_next(&mut self) -> Option<Result<ImuRecord, IoError>> {
-        loop {
-            if let Some(record) = self.ready.pop_front() {
-                return Some(Ok(record));
-            }
-            let (n, line) = match self.lines.next() {
-                None => return self.intervals.finish().err().map(|e| Err(e.into())),
-                Some(Err(e)) => return Some(Err(e)),
-                Some(Ok(l)) => l,
-            };
-            if skipped(&line) {
-                continue;
-            }
-            let row = match self.row(n, &line) {
-                Ok(row) => row,
-                Err(e) => return Some(Err(e.into())),
-            };
-            let ready = &mut self.ready;
-            if let Err(e) = self.intervals.push(row, &mut |r| ready.push_back(r)) {
-                return Some(Err(e.into()));
-            }
-        }
-    }
 }
 
 impl<R: BufRead> Iterator for PsinsImuReader<R> {
     type Item = Result<ImuRecord, IoError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        if self.failed {
-            return None;
-        }
-        let result = self.read_next();
-        self.failed = matches!(result, Some(Err(_)));
-        result
+        let samples = &mut self.samples;
+        self.stream.next(|n, line| samples.row(n, line))
     }
 }
 
