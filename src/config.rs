@@ -208,7 +208,7 @@ pub struct AlignmentConfig {
     pub mechanisation: MechanisationConfig,
     /// Alignment method (--method) and its own keys; see `sins-align methods`.
     pub method: MethodConfig,
-    /// State `aligned` once every 1-sigma is within sigma_factor of what the site allows (rls, akf, pkf), after after_s seconds whatever the sigma, or once the yaw 1-sigma is below yaw_sigma_deg (0 = off).
+    /// State `aligned` once every 1-sigma is within sigma_factor of what the site allows (pkf only: the method whose sigma is shown to cover its error early), after after_s seconds whatever the sigma, or once the yaw 1-sigma is below yaw_sigma_deg (0 = off).
     pub aligned: AlignedPolicy,
     /// Which IMU records are accepted and how gaps are handled; rejections are counted by reason.
     pub input: InputConfig,

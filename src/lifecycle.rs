@@ -74,12 +74,18 @@ impl Default for AlignedPolicy {
 }
 
 impl AlignedPolicy {
-    /// The policy at the site and sensor of `ctx` for `method` (the σ rule only for the methods
-    /// whose σ covers their error).
+    /// The policy at the site and sensor of `ctx` for `method`. The σ rule applies only to the
+    /// method whose σ is shown to cover its error from the first answers on (`pkf`: docs/sigma.md,
+    /// tests/sigma.rs); `rls` and `akf` under-state their error early (at 60 s on `static` 12–36 %
+    /// of the runs lie outside 3σ, under linear sway far more) and `trad` and `oba` claim only the
+    /// noise floor, so they align by time alone: a σ that is too small must not declare `aligned`.
     pub fn at(&self, ctx: &Context, method: &MethodConfig) -> AlignedRule {
         let sigma_covers_error = match method {
-            MethodConfig::Rls(_) | MethodConfig::Akf(_) | MethodConfig::Pkf(_) => true,
-            MethodConfig::Trad(_) | MethodConfig::Oba(_) => false,
+            MethodConfig::Pkf(_) => true,
+            MethodConfig::Rls(_)
+            | MethodConfig::Akf(_)
+            | MethodConfig::Trad(_)
+            | MethodConfig::Oba(_) => false,
         };
         AlignedRule {
             policy: *self,
@@ -277,14 +283,14 @@ mod tests {
         );
     }
 
-    /// `trad` and `oba` claim only the noise floor: the σ rule does not apply to them.
+    /// Only `pkf`'s σ is shown to cover its error early: the σ rule does not apply to the others.
     #[test]
     fn the_sigma_rule_is_only_for_methods_whose_sigma_covers_the_error() {
         for (name, want) in [
             ("trad", AlignState::Coarse),
             ("oba", AlignState::Coarse),
-            ("rls", AlignState::Aligned),
-            ("akf", AlignState::Aligned),
+            ("rls", AlignState::Coarse),
+            ("akf", AlignState::Coarse),
             ("pkf", AlignState::Aligned),
         ] {
             let mut config = AlignmentConfig::at(34.0, 0.0);

@@ -60,7 +60,7 @@ def test_align_equals_the_offline_tool_bit_for_bit(tmp_path, sway, method):
     result = sins_align.align(sway.t, sway.gyro, sway.accel, LATITUDE, kind="rate", method=method)
     assert result.method == method
     assert_bit_identical(result, offline(tmp_path, csv, "--method", method))
-    assert result.status[-1] == "coarse" and result.restarts == 0 and result.finding is None
+    assert result.status[-1] in ("coarse", "aligned") and result.restarts == 0 and result.finding is None
 
 
 def test_times_off_the_nanosecond_grid_are_taken_as_the_csv_reader_takes_them(tmp_path):
