@@ -62,61 +62,50 @@ impl<W: Write> AttitudeWriter<W> {
 
     /// Writes one estimate at sensor time `t` (s).
     pub fn write(&mut self, t: f64, e: &Estimate, state: AlignState) -> std::io::Result<()> {
-        if self.frame == NavFrame::Ned {
-            let a = NedAngles::new(&e.c_b_to_n, &e.sigma);
-            let (q, s) = (a.q_b_ned, a.sigma_deg);
-            return writeln!(
-                self.w,
-                "{t},{},{},{},{},{},{},{},{},{},{},{}",
-                a.roll_deg,
-                a.pitch_deg,
-                a.heading_deg,
-                q[0],
-                q[1],
-                q[2],
-                q[3],
-                state.as_str(),
-                s[0],
-                s[1],
-                s[2]
-            );
+        match self.frame {
+            NavFrame::Enu => {
+                let a = e.angles();
+                let angles = [a.pitch_deg, a.roll_deg, a.yaw_deg, a.heading_deg];
+                self.row(t, &angles, a.q_b_n, state, a.sigma_deg)
+            }
+            NavFrame::Ned => {
+                let a = NedAngles::new(&e.c_b_to_n, &e.sigma);
+                let angles = [a.roll_deg, a.pitch_deg, a.heading_deg];
+                self.row(t, &angles, a.q_b_ned, state, a.sigma_deg)
+            }
         }
-        let a = e.angles();
-        let (q, s) = (a.q_b_n, a.sigma_deg);
-        writeln!(
-            self.w,
-            "{t},{},{},{},{},{},{},{},{},{},{},{},{}",
-            a.pitch_deg,
-            a.roll_deg,
-            a.yaw_deg,
-            a.heading_deg,
-            q[0],
-            q[1],
-            q[2],
-            q[3],
-            state.as_str(),
-            s[0],
-            s[1],
-            s[2]
-        )
     }
 
     /// Writes the `fault` row of a sample at sensor time `t` (s) that has no estimate (the answer
     /// after a restart caused by a fault): NaN angles, quaternion and σ, as `alignd` answers it.
     pub fn write_fault(&mut self, t: f64) -> std::io::Result<()> {
         let nan = f64::NAN;
-        if self.frame == NavFrame::Ned {
-            return writeln!(
-                self.w,
-                "{t},{nan},{nan},{nan},{nan},{nan},{nan},{nan},{},{nan},{nan},{nan}",
-                AlignState::Fault.as_str()
-            );
+        let angles: &[f64] = match self.frame {
+            NavFrame::Enu => &[nan; 4],
+            NavFrame::Ned => &[nan; 3],
+        };
+        self.row(t, angles, [nan; 4], AlignState::Fault, [nan; 3])
+    }
+
+    /// One row in the frame's column order: t, the angles, q, status, σ (numbers in shortest
+    /// round-trip form).
+    fn row(
+        &mut self,
+        t: f64,
+        angles: &[f64],
+        q: [f64; 4],
+        state: AlignState,
+        sigma: [f64; 3],
+    ) -> std::io::Result<()> {
+        write!(self.w, "{t}")?;
+        for v in angles.iter().chain(&q) {
+            write!(self.w, ",{v}")?;
         }
-        writeln!(
-            self.w,
-            "{t},{nan},{nan},{nan},{nan},{nan},{nan},{nan},{nan},{},{nan},{nan},{nan}",
-            AlignState::Fault.as_str()
-        )
+        write!(self.w, ",{}", state.as_str())?;
+        for v in &sigma {
+            write!(self.w, ",{v}")?;
+        }
+        writeln!(self.w)
     }
 
     /// Flushes and returns the writer.
