@@ -176,21 +176,9 @@ fn write_bin(path: &Path, csv: &Path, scenario: &Scenario) {
 
 /// `sins-align align --input INPUT --output OUTPUT ARGS...`: the attitude rows.
 fn align(input: &Path, output: &Path, args: &[&str]) -> Vec<AttitudeRow> {
-    let out = Command::new(env!("CARGO_BIN_EXE_sins-align"))
-        .arg("align")
-        .arg("--input")
-        .arg(input)
-        .arg("--output")
-        .arg(output)
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "align {} {args:?}: {}",
-        input.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (input, output) = (input.to_str().unwrap(), output.to_str().unwrap());
+    let all = [&["align", "--input", input, "--output", output][..], args].concat();
+    common::run(&common::offline_tool(), &all);
     read_attitude_csv(std::io::BufReader::new(
         std::fs::File::open(output).unwrap(),
     ))
@@ -526,18 +514,13 @@ fn the_ned_attitude_is_the_same_rotation_and_errors_reads_it() {
         .collect();
     sins_align::io::write_truth_csv(std::fs::File::create(&truth).unwrap(), rows).unwrap();
     let errors = |att: &Path| {
-        let out = Command::new(env!("CARGO_BIN_EXE_sins-align"))
-            .args(["errors", "--truth"])
-            .arg(&truth)
-            .arg(att)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let text = String::from_utf8(out.stdout).unwrap();
+        let args = [
+            "errors",
+            "--truth",
+            truth.to_str().unwrap(),
+            att.to_str().unwrap(),
+        ];
+        let text = common::run(&common::offline_tool(), &args);
         let last = text.lines().last().unwrap().to_owned();
         last.split('|')
             .skip(3)
