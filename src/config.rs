@@ -229,16 +229,19 @@ impl AlignmentConfig {
     /// Reads the alignment sections of a TOML file, skipping [`DAEMON_SECTIONS`]; keys the file
     /// does not set keep their defaults, unknown keys are errors.
     pub fn from_file(path: &Path) -> Result<AlignmentConfig, ConfigError> {
-        let text = read(path)?;
-        let parse = |source| ConfigError::Parse {
+        AlignmentConfig::from_toml(&read(path)?).map_err(|source| ConfigError::Parse {
             path: path.to_owned(),
             source,
-        };
-        let mut table: toml::Table = toml::from_str(&text).map_err(parse)?;
+        })
+    }
+
+    /// The alignment sections of a TOML text, as [`Self::from_file`] reads a file's.
+    pub fn from_toml(text: &str) -> Result<AlignmentConfig, toml::de::Error> {
+        let mut table: toml::Table = toml::from_str(text)?;
         for section in DAEMON_SECTIONS {
             table.remove(section);
         }
-        toml::Value::Table(table).try_into().map_err(parse)
+        toml::Value::Table(table).try_into()
     }
 
     /// The site's latitude, deg: the value given, else [`ConfigError::NoLatitude`].

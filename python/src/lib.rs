@@ -25,7 +25,7 @@ use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use sins_align::config::{AlignmentConfig, DAEMON_SECTIONS};
+use sins_align::config::AlignmentConfig;
 use sins_align::earth::{Earth, DEG};
 use sins_align::frames::BodyFrame;
 use sins_align::io::{FormatError, ImuCsvReader, IoError};
@@ -145,13 +145,7 @@ fn configure(
         ConfigSource::None => AlignmentConfig::default(),
         ConfigSource::File(path) => AlignmentConfig::from_file(&path)?,
         ConfigSource::Text(text) => {
-            let mut table: toml::Table = toml::from_str(&text).context("config (TOML text)")?;
-            for section in DAEMON_SECTIONS {
-                table.remove(section);
-            }
-            toml::Value::Table(table)
-                .try_into()
-                .context("config (TOML text)")?
+            AlignmentConfig::from_toml(&text).context("config (TOML text)")?
         }
     };
     config.site.latitude_deg = Some(latitude_deg);
