@@ -74,16 +74,35 @@ pub fn bias_sigma(earth: &Earth, gyro: f64, accel: f64, c_b_to_n: &Matrix3<f64>)
         a2 * tan_l,
         k * k + a2 * tan_l * tan_l,
     );
-    // Columns: Euler error per unit φ_E, φ_N, φ_U (central differences of a linear map).
-    const H: f64 = 1e-6;
-    let jacobian = Matrix3::from_fn(|i, j| {
-        let d = Vector3::ith(j, H);
-        let plus = euler_error(&((Matrix3::identity() - skew(&d)) * c_b_to_n), c_b_to_n);
-        let minus = euler_error(&((Matrix3::identity() + skew(&d)) * c_b_to_n), c_b_to_n);
-        (plus[i] - minus[i]) / (2.0 * H)
-    });
+    let jacobian = euler_jacobian(c_b_to_n);
     let cov = jacobian * cov_phi * jacobian.transpose();
     Vector3::from_fn(|i, _| cov[(i, i)].max(0.0).sqrt())
+}
+
+/// The linearised map from a misalignment φ (rad, in n; C_b^{n'} = (I − φ×) C_b^n) to the
+/// errors of [pitch, roll, yaw] (rad) at `c_b_to_n`: row i holds ∂(angle i)/∂φ_{E,N,U}.
+///
+/// With dC = −[φ×] C and the angles of [`dcm_to_euler`](crate::attitude::dcm_to_euler)
+/// (pitch = asin C₃₂, roll = atan2(−C₃₁, C₃₃), yaw = atan2(−C₁₂, C₂₂)), the derivatives of the
+/// asin and the two atan2 give the rows below (docs/sigma.md): pitch and roll do not depend on
+/// φ_U, and yaw moves by −φ_U. At pitch ±90° roll and yaw are not separable and the roll and
+/// yaw rows grow without bound.
+pub fn euler_jacobian(c: &Matrix3<f64>) -> Matrix3<f64> {
+    // Both are cos² pitch for an orthonormal C: the atan2 arguments' squared norms.
+    let roll_norm2 = (c[(2, 0)].powi(2) + c[(2, 2)].powi(2)).max(f64::MIN_POSITIVE);
+    let yaw_norm2 = (c[(0, 1)].powi(2) + c[(1, 1)].powi(2)).max(f64::MIN_POSITIVE);
+    let cos_pitch = roll_norm2.sqrt();
+    Matrix3::new(
+        -c[(1, 1)] / cos_pitch,
+        c[(0, 1)] / cos_pitch,
+        0.0,
+        (c[(2, 2)] * c[(1, 0)] - c[(2, 0)] * c[(1, 2)]) / roll_norm2,
+        (c[(2, 0)] * c[(0, 2)] - c[(2, 2)] * c[(0, 0)]) / roll_norm2,
+        0.0,
+        c[(0, 1)] * c[(2, 1)] / yaw_norm2,
+        c[(1, 1)] * c[(2, 1)] / yaw_norm2,
+        -1.0,
+    )
 }
 
 /// What the site allows a sensor of this specification: the 1σ [pitch, roll, yaw] (rad) of an ideal
@@ -108,6 +127,35 @@ mod tests {
     use crate::sim::ErrorSpec;
 
     /// The reference table: [-27.5, 7.1, -52.2]″ at (1°, −2°, 30°), and the 41″ floor at 600 s.
+    /// The closed-form Jacobian against central differences of the Euler angles, at attitudes
+    /// drawn over the whole sphere short of gimbal lock.
+    #[test]
+    fn the_euler_jacobian_matches_central_differences() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        const H: f64 = 1e-6;
+        for _ in 0..500 {
+            let att = Vector3::new(
+                rng.gen_range(-85.0..85.0),
+                rng.gen_range(-180.0..180.0),
+                rng.gen_range(-180.0..180.0),
+            ) * DEG;
+            let c = euler_to_dcm(&att);
+            let numeric = Matrix3::from_fn(|i, j| {
+                let d = Vector3::ith(j, H);
+                let plus = euler_error(&((Matrix3::identity() - skew(&d)) * c), &c);
+                let minus = euler_error(&((Matrix3::identity() + skew(&d)) * c), &c);
+                (plus[i] - minus[i]) / (2.0 * H)
+            });
+            let analytic = euler_jacobian(&c);
+            let scale = 1.0 + analytic.abs().max();
+            assert!(
+                (analytic - numeric).abs().max() < 1e-6 * scale,
+                "at {att}: {analytic} vs {numeric}"
+            );
+        }
+    }
+
     #[test]
     fn matches_the_reference_values() {
         let earth = Earth::new(34.0 * DEG, 0.0);

@@ -8,6 +8,7 @@
 //! same times, status and number format. [`read_attitude_csv`] reads both (told apart by the
 //! header: `yaw_deg` is only in the ENU one) and gives every row in the ENU form.
 
+use super::decimal::write_f64;
 use super::text::TextLines;
 use super::{FormatError, IoError};
 use crate::attitude::{dcm_to_euler, dcm_to_quat, heading, ned_euler_to_dcm, NedAngles};
@@ -97,15 +98,18 @@ impl<W: Write> AttitudeWriter<W> {
         state: AlignState,
         sigma: [f64; 3],
     ) -> std::io::Result<()> {
-        write!(self.w, "{t}")?;
-        for v in angles.iter().chain(&q) {
-            write!(self.w, ",{v}")?;
+        write_f64(&mut self.w, t)?;
+        for &v in angles.iter().chain(&q) {
+            self.w.write_all(b",")?;
+            write_f64(&mut self.w, v)?;
         }
-        write!(self.w, ",{}", state.as_str())?;
-        for v in &sigma {
-            write!(self.w, ",{v}")?;
+        self.w.write_all(b",")?;
+        self.w.write_all(state.as_str().as_bytes())?;
+        for &v in &sigma {
+            self.w.write_all(b",")?;
+            write_f64(&mut self.w, v)?;
         }
-        writeln!(self.w)
+        self.w.write_all(b"\n")
     }
 
     /// Flushes and returns the writer.

@@ -6,6 +6,7 @@
 pub mod atomic;
 mod attitude_csv;
 mod convention;
+mod decimal;
 mod imu_csv;
 mod imu_file;
 mod psins;

@@ -1,0 +1,184 @@
+//! Floats as text, fast: the form of `format!("{v}")` (Rust's `Display` for `f64`: the shortest
+//! decimal that reads back to the same bits, never an exponent, no trailing `.0`), from the
+//! shortest digits that [`ryu`] finds two to three times faster than `Display`'s own algorithm.
+//! The attitude CSV writes 13 floats per row for every IMU sample, so this is most of the offline
+//! tool's formatting time (BENCHMARKS.md).
+//!
+//! The two differ only where two shortest decimals are exactly equally near the float: ryu takes
+//! the even one, `Display` the one further from zero. Such a tie needs a float whose exact value
+//! ends one digit beyond its shortest form, i.e. a mantissa ending in dozens of zero bits (random
+//! bit patterns show it in about 2 of 10⁴ values, mostly above 10¹⁰); computed times, angles,
+//! quaternions and σ do not, and either text reads back to the same bits and is as short.
+
+use std::io::Write;
+
+/// Writes `v` to `w` as `write!(w, "{v}")` would (see the module's note on ties).
+pub fn write_f64<W: Write + ?Sized>(w: &mut W, v: f64) -> std::io::Result<()> {
+    if !v.is_finite() {
+        return write!(w, "{v}");
+    }
+    let mut digits = ryu::Buffer::new();
+    let mut out = [0u8; 400];
+    let n = display_from_ryu(digits.format_finite(v).as_bytes(), &mut out);
+    w.write_all(&out[..n])
+}
+
+/// Rewrites ryu's text of a finite float (`[-]d.ddd`, `[-]d.ddde[-]x` or `[-]de[-]x`) in
+/// `Display`'s form into `out`; returns the length. `out` holds the longest: 1 + 309 + 1 digits
+/// of `f64::MAX`, or `0.` and 323 zeros and 17 digits of the smallest subnormal.
+fn display_from_ryu(text: &[u8], out: &mut [u8; 400]) -> usize {
+    let (negative, text) = match text.split_first() {
+        Some((b'-', rest)) => (true, rest),
+        _ => (false, text),
+    };
+    let (mantissa, exponent) = match text.iter().position(|&c| c == b'e') {
+        Some(e) => (&text[..e], parse_exponent(&text[e + 1..])),
+        None => (text, 0),
+    };
+    // The digits and how many of them precede the decimal point (ryu writes at most 24 bytes).
+    let mut digits = [0u8; 32];
+    let mut count = 0;
+    let mut point = None;
+    for &c in mantissa {
+        if c == b'.' {
+            point = Some(count);
+        } else {
+            digits[count] = c;
+            count += 1;
+        }
+    }
+    let mut point = point.unwrap_or(count) as i32 + exponent;
+    // Strip the zeros ryu keeps ("1.0", "0.25", "100.0") down to the significant digits.
+    let mut start = 0;
+    while start + 1 < count && digits[start] == b'0' {
+        start += 1;
+        point -= 1;
+    }
+    while count > start + 1 && digits[count - 1] == b'0' {
+        count -= 1;
+    }
+    let digits = &digits[start..count];
+
+    let mut n = 0;
+    let mut put = |c: u8| {
+        out[n] = c;
+        n += 1;
+    };
+    if negative {
+        put(b'-');
+    }
+    if digits == b"0" {
+        put(b'0');
+    } else if point <= 0 {
+        put(b'0');
+        put(b'.');
+        for _ in 0..-point {
+            put(b'0');
+        }
+        digits.iter().for_each(|&d| put(d));
+    } else {
+        let point = point as usize;
+        for (k, &d) in digits.iter().enumerate() {
+            if k == point {
+                put(b'.');
+            }
+            put(d);
+        }
+        for _ in digits.len()..point {
+            put(b'0');
+        }
+    }
+    n
+}
+
+/// The decimal exponent after ryu's `e`.
+fn parse_exponent(text: &[u8]) -> i32 {
+    let (sign, text) = match text.split_first() {
+        Some((b'-', rest)) => (-1, rest),
+        _ => (1, text),
+    };
+    sign * text
+        .iter()
+        .fold(0i32, |acc, &c| acc * 10 + i32::from(c - b'0'))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn text(v: f64) -> String {
+        let mut out = Vec::new();
+        write_f64(&mut out, v).unwrap();
+        String::from_utf8(out).unwrap()
+    }
+
+    #[test]
+    fn is_display_on_the_edge_cases() {
+        for v in [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            10.0,
+            100.0,
+            0.1,
+            0.25,
+            1e-5,
+            1e-6,
+            1e-7,
+            1.5e-7,
+            123456.0,
+            1e15,
+            1e16,
+            1.2345678901234568e20,
+            1e21,
+            1e22,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -5e-324,
+            f64::EPSILON,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            60.0 - 4.0 * f64::EPSILON,
+        ] {
+            assert_eq!(text(v), format!("{v}"), "{v:e}");
+        }
+    }
+
+    #[test]
+    fn is_display_on_values_an_attitude_row_holds() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..300_000 {
+            let angle = rng.gen_range(-180.0..180.0);
+            let quaternion = rng.gen_range(-1.0..1.0);
+            let time = rng.gen_range(0.0..1e7);
+            let sigma = rng.gen_range(0.0..1.0) * 10f64.powi(rng.gen_range(-12..3));
+            for v in [angle, quaternion, time, sigma] {
+                assert_eq!(text(v), format!("{v}"), "{v:e}");
+            }
+        }
+    }
+
+    /// Over all floats: the same bits read back, in as many characters as `Display` takes
+    /// (both shortest); the text itself differs only at exact ties.
+    #[test]
+    fn reads_back_to_the_same_bits_on_random_bit_patterns() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        for _ in 0..300_000 {
+            let v = f64::from_bits(rng.gen());
+            if !v.is_finite() {
+                continue;
+            }
+            let (t, d) = (text(v), format!("{v}"));
+            assert_eq!(
+                t.parse::<f64>().unwrap().to_bits(),
+                v.to_bits(),
+                "{v:e}: {t}"
+            );
+            assert_eq!(t.len(), d.len(), "{v:e}: {t} vs {d}");
+        }
+    }
+}
