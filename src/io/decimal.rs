@@ -18,8 +18,13 @@ pub fn write_f64<W: Write + ?Sized>(w: &mut W, v: f64) -> std::io::Result<()> {
         return write!(w, "{v}");
     }
     let mut digits = ryu::Buffer::new();
+    let text = digits.format_finite(v).as_bytes();
+    if !text.contains(&b'e') {
+        // ryu's plain form is Display's but for the `.0` of whole numbers.
+        return w.write_all(text.strip_suffix(b".0").unwrap_or(text));
+    }
     let mut out = [0u8; 400];
-    let n = display_from_ryu(digits.format_finite(v).as_bytes(), &mut out);
+    let n = display_from_ryu(text, &mut out);
     w.write_all(&out[..n])
 }
 
