@@ -23,9 +23,11 @@
 //!   ingest (`--busy-poll`) answers without any futex wake-up;
 //! - **with `--parallel-axes`, run to completion per batch**: the [`Batched`] inlet collects
 //!   what the ingest stage accepted in one wake-up (everything waiting in `P/imu`, up to
-//!   `queue_capacity` messages), then takes the batch through each stage in turn. A batch of
-//!   one epoch (a paced stream) is identified inline, exactly as by default; a batch of several
-//!   (a backlog) is spread over the axes: this thread identifies axis 0 while two workers, each
+//!   `queue_capacity` messages) and mechanises it. A batch whose axis work would not pay for a
+//!   hand-off ([`FanOutCosts`]: a paced stream, one epoch per batch, or cheap axes) then goes on
+//!   message by message through the axes, the solve and the sink, exactly as by default (no
+//!   batch of snapshots built and walked again, so a backlog costs what it does by default); a
+//!   batch where it pays is spread over the axes: this thread identifies axis 0 while two workers, each
 //!   lent one axis's [`AxisStage`] with the batch's epochs, identify axes 1 and 2, and hand the
 //!   stage and the snapshots back through lock-free bounded crossbeam channels (a waiting
 //!   thread spins briefly before it parks). One hand-off per batch, not per sample.
@@ -458,8 +460,7 @@ impl<K: Sink> Batched<K> {
         Ok(Batched {
             mechanise: Mechanise::new(method)?,
             axes: BatchAxes {
-                method: method.clone(),
-                axes: method.build()?.axes,
+                inline: InlineAxes::new(method)?,
                 workers,
                 costs: FanOutCosts::default(),
             },
@@ -490,29 +491,73 @@ impl<K: Sink> Batched<K> {
                 })
                 .map_err(alignment)?;
         }
-        let identified = self
-            .axes
-            .identify(mechanised, &mut self.load.stages[2])
-            .map_err(alignment)?;
-        let [.., solve, publish] = &mut self.load.stages;
-        solve.took(identified.len(), identified.len());
-        publish.took(identified.len(), identified.len());
-        for msg in identified {
-            let mut solved = None;
-            self.solve
-                .step(msg, &mut |o| {
-                    solved = Some(o);
-                    Ok(())
-                })
-                .map_err(alignment)?;
-            if let Some(o) = solved {
-                if matches!(o, Msg::Status(_)) {
-                    self.sink.load(&self.load);
-                }
-                self.sink.put(o).map_err(|e| ("publish", e))?;
-            }
-        }
         self.pending = batch;
+        let epochs = mechanised
+            .iter()
+            .filter(|m| matches!(m, Msg::Sample(Mechanised { epoch: Some(_), .. })))
+            .count();
+        self.load.stages[2].took(epochs, epochs);
+        let [.., solve, publish] = &mut self.load.stages;
+        solve.took(mechanised.len(), mechanised.len());
+        publish.took(mechanised.len(), mechanised.len());
+        if !self.axes.costs.fan_out(epochs) {
+            // Each message straight on through the axes, the solve and the sink, as the
+            // default pipeline does: no batch of snapshots to build and walk again.
+            return self.stream(mechanised);
+        }
+        let identified = self.axes.identify(mechanised).map_err(alignment)?;
+        for msg in identified {
+            self.publish(msg)?;
+        }
+        Ok(())
+    }
+
+    /// A batch that stays on this thread: every message through the inline axes (their
+    /// work timed for [`FanOutCosts`]), the solve and the sink, one after the other.
+    fn stream(
+        &mut self,
+        mechanised: Vec<Msg<Mechanised>>,
+    ) -> Result<(), (&'static str, anyhow::Error)> {
+        let (mut epochs, mut work) = (0, std::time::Duration::ZERO);
+        for msg in mechanised {
+            let msg = match msg {
+                Msg::Sample(m) => {
+                    let timed = m.epoch.is_some();
+                    let start = std::time::Instant::now();
+                    let identified = self.axes.inline.identify(m);
+                    if timed {
+                        work += start.elapsed();
+                        epochs += 1;
+                    }
+                    Msg::Sample(identified)
+                }
+                Msg::Restart(cause) => {
+                    self.axes.inline.restart().map_err(|e| ("alignment", e))?;
+                    Msg::Restart(cause)
+                }
+                Msg::Status(counters) => Msg::Status(counters),
+            };
+            self.publish(msg)?;
+        }
+        self.axes.costs.inline(epochs, work);
+        Ok(())
+    }
+
+    /// One identified message through the solve to the sink.
+    fn publish(&mut self, msg: Msg<Identified>) -> Result<(), (&'static str, anyhow::Error)> {
+        let mut solved = None;
+        self.solve
+            .step(msg, &mut |o| {
+                solved = Some(o);
+                Ok(())
+            })
+            .map_err(|e| ("alignment", e))?;
+        if let Some(o) = solved {
+            if matches!(o, Msg::Status(_)) {
+                self.sink.load(&self.load);
+            }
+            self.sink.put(o).map_err(|e| ("publish", e))?;
+        }
         Ok(())
     }
 }
@@ -584,8 +629,8 @@ impl AxisWorkers {
 
 /// The axes stage of [`Batched`].
 struct BatchAxes {
-    method: Method,
-    axes: Option<[AxisStage; 3]>,
+    /// The axes, identified here one after the other when a batch stays on this thread.
+    inline: InlineAxes,
     workers: AxisWorkers,
     costs: FanOutCosts,
 }
@@ -642,25 +687,17 @@ impl FanOutCosts {
 }
 
 impl BatchAxes {
-    /// One batch, in order; the samples between two markers are identified together.
-    fn identify(
-        &mut self,
-        batch: Vec<Msg<Mechanised>>,
-        load: &mut StageLoad,
-    ) -> anyhow::Result<Vec<Msg<Identified>>> {
+    /// One batch that [`FanOutCosts`] sends to the workers, in order; the samples between two
+    /// markers are identified together.
+    fn identify(&mut self, batch: Vec<Msg<Mechanised>>) -> anyhow::Result<Vec<Msg<Identified>>> {
         let mut out = Vec::with_capacity(batch.len());
         let mut run = Vec::with_capacity(batch.len());
-        let epochs = batch
-            .iter()
-            .filter(|m| matches!(m, Msg::Sample(Mechanised { epoch: Some(_), .. })))
-            .count();
-        load.took(epochs, epochs);
         for msg in batch {
             match msg {
                 Msg::Sample(m) => run.push(m),
                 Msg::Restart(cause) => {
                     self.run(&mut run, &mut out)?;
-                    self.axes = self.method.build()?.axes;
+                    self.inline.restart()?;
                     out.push(Msg::Restart(cause));
                 }
                 Msg::Status(counters) => {
@@ -681,7 +718,7 @@ impl BatchAxes {
     ) -> anyhow::Result<()> {
         let epochs: Vec<Epoch> = run.iter().filter_map(|m| m.epoch).collect();
         let start = std::time::Instant::now();
-        let snapshots = match self.axes.take() {
+        let snapshots = match self.inline.axes.take() {
             Some(axes) if self.costs.fan_out(epochs.len()) => {
                 let [mut a0, a1, a2] = axes;
                 let w = &self.workers;
@@ -694,7 +731,7 @@ impl BatchAxes {
                 let s0: Vec<_> = epochs.iter().map(|e| a0.update(e)).collect();
                 let (a1, s1) = w.done[0].recv().map_err(|_| Disconnected)?;
                 let (a2, s2) = w.done[1].recv().map_err(|_| Disconnected)?;
-                self.axes = Some([a0, a1, a2]);
+                self.inline.axes = Some([a0, a1, a2]);
                 self.costs.fanned_out(epochs.len(), start.elapsed());
                 (0..epochs.len())
                     .map(|k| lockstep([s0[k], s1[k], s2[k]]))
@@ -705,7 +742,7 @@ impl BatchAxes {
                     .iter()
                     .map(|e| lockstep([a[0].update(e), a[1].update(e), a[2].update(e)]))
                     .collect();
-                self.axes = Some(a);
+                self.inline.axes = Some(a);
                 self.costs.inline(epochs.len(), start.elapsed());
                 snaps
             }
@@ -823,6 +860,23 @@ impl InlineAxes {
             axes: method.build()?.axes,
         })
     }
+
+    /// One sample's epoch (if it completes one) through the three axes.
+    fn identify(&mut self, m: Mechanised) -> Identified {
+        let snapshots = match (&m.epoch, self.axes.as_mut()) {
+            (Some(epoch), Some(a)) => {
+                lockstep([a[0].update(epoch), a[1].update(epoch), a[2].update(epoch)])
+            }
+            _ => None,
+        };
+        identified(m, snapshots)
+    }
+
+    /// A new alignment: fresh axes.
+    fn restart(&mut self) -> anyhow::Result<()> {
+        self.axes = self.method.build()?.axes;
+        Ok(())
+    }
 }
 
 impl Stage for InlineAxes {
@@ -835,17 +889,9 @@ impl Stage for InlineAxes {
         emit: &mut dyn FnMut(Msg<Identified>) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
         let msg = match msg {
-            Msg::Sample(m) => {
-                let snapshots = match (&m.epoch, self.axes.as_mut()) {
-                    (Some(epoch), Some(a)) => {
-                        lockstep([a[0].update(epoch), a[1].update(epoch), a[2].update(epoch)])
-                    }
-                    _ => None,
-                };
-                Msg::Sample(identified(m, snapshots))
-            }
+            Msg::Sample(m) => Msg::Sample(self.identify(m)),
             Msg::Restart(cause) => {
-                self.axes = self.method.build()?.axes;
+                self.restart()?;
                 Msg::Restart(cause)
             }
             Msg::Status(counters) => Msg::Status(counters),
@@ -1245,8 +1291,7 @@ mod tests {
         }
         let got = thread::scope(|scope| {
             let mut axes = BatchAxes {
-                method: m.clone(),
-                axes: m.build().unwrap().axes,
+                inline: InlineAxes::new(&m).unwrap(),
                 workers: AxisWorkers::spawn(scope).unwrap(),
                 // Costly axes and a free hand-off: every batch of more than one epoch goes to
                 // the workers.
@@ -1256,9 +1301,8 @@ mod tests {
                 },
             };
             let mut got = Vec::new();
-            let mut load = StageLoad::default();
             for batch in mechanised.chunks(100) {
-                got.extend(axes.identify(batch.to_vec(), &mut load).unwrap());
+                got.extend(axes.identify(batch.to_vec()).unwrap());
             }
             assert!(axes.costs.fan_out(2), "the batches went to the workers");
             got
