@@ -10,6 +10,11 @@
 //!    written by `sins-align simulate`), wall time.
 //! 3. `alignd`'s resident memory (`VmRSS` in `/proc/<pid>/status`) after start and while
 //!    `sensor-replay` feeds it 1 hour of data at maximum speed.
+//! 4. `alignd` by default and with `--parallel-axes`, 600 s of `sway` replayed at maximum speed
+//!    (`sensor-replay play --speed max`, every sample answered), the two modes alternating, on
+//!    an otherwise idle machine and with two CPU-bound neighbours (two spinning threads of this
+//!    process, as co-located navigation processes would take the cores): the median time per
+//!    mode and the ratio of the modes' throughputs.
 //!
 //! ```text
 //! cargo build --release --workspace
@@ -19,6 +24,7 @@
 //! Environment: `THROUGHPUT_SAMPLES` (offline samples per run, default 120 000 = 600 s),
 //! `THROUGHPUT_REPEATS` (runs per method, the median is kept, default 5),
 //! `THROUGHPUT_FILE_SAMPLES` (file and replay length, default 720 000 = 1 h),
+//! `THROUGHPUT_REPLAY_REPEATS` (replays per mode and load, default 5),
 //! `SINS_ALIGN_BIN_DIR` (default `target/release`). Writes
 //! `target/bench-results/throughput.json`.
 
@@ -93,10 +99,12 @@ fn main() -> anyhow::Result<()> {
 
     let whole = whole_process(&bin_dir, file_samples)?;
     let memory = alignd_memory(&bin_dir, file_samples)?;
+    let replay = alignd_replay(&bin_dir, env_count("THROUGHPUT_REPLAY_REPEATS", 5)?.max(1))?;
     let results = json!({
         "offline": offline,
         "whole_process": whole,
         "alignd_memory": memory,
+        "alignd_replay": replay,
     });
     write_results("throughput.json", &results)?;
     Ok(())
@@ -305,14 +313,11 @@ impl Drop for Stopping {
     }
 }
 
-/// alignd's RSS after start, then every 0.5 s while `sensor-replay` plays `samples` samples at
-/// maximum speed, and at the end.
-fn alignd_memory(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::Value> {
-    let alignd = release_binary(bin_dir, "alignd")?;
-    let replay = release_binary(bin_dir, "sensor-replay")?;
-    let prefix = format!("bench-memory-{}", std::process::id());
-    let mut child = Command::new(&alignd)
-        .args(["run", "--latitude", "34", "--service-prefix", &prefix])
+/// `alignd run --latitude 34` on `prefix` with `extra` flags, once it is ready.
+fn start_alignd(alignd: &Path, prefix: &str, extra: &[&str]) -> anyhow::Result<Stopping> {
+    let mut child = Command::new(alignd)
+        .args(["run", "--latitude", "34", "--service-prefix", prefix])
+        .args(extra)
         .env("RUST_LOG", "info")
         .stdin(Stdio::null())
         .stdout(Stdio::null())
@@ -321,7 +326,6 @@ fn alignd_memory(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::V
         .with_context(|| format!("spawning {}", alignd.display()))?;
     let stderr = child.stderr.take().context("no stderr pipe")?;
     let daemon = Stopping(child);
-    let pid = daemon.0.id();
     let (ready_tx, ready_rx) = mpsc::channel();
     thread::spawn(move || {
         let mut missing = vec!["alignd ready", "publishing"];
@@ -335,6 +339,116 @@ fn alignd_memory(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::V
     ready_rx
         .recv_timeout(Duration::from_secs(10))
         .map_err(|_| anyhow::anyhow!("alignd did not get ready within 10 s"))?;
+    Ok(daemon)
+}
+
+/// Samples of the max-speed replays of [`alignd_replay`] (600 s at 200 Hz).
+const REPLAY_SAMPLES: usize = 120_000;
+
+/// Item 4: the default mode against `--parallel-axes` at maximum replay speed, alternating,
+/// `repeats` replays per mode, idle and with two spinning neighbours.
+fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::Value> {
+    let alignd = release_binary(bin_dir, "alignd")?;
+    let replay = release_binary(bin_dir, "sensor-replay")?;
+    let modes: [(&str, &[&str]); 2] = [("default", &[]), ("parallel_axes", &["--parallel-axes"])];
+    let mut loads = Vec::new();
+    for neighbours in [0, 2] {
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let spinners: Vec<_> = (0..neighbours)
+            .map(|_| {
+                let stop = stop.clone();
+                thread::spawn(move || {
+                    let mut x = 0u64;
+                    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        x = std::hint::black_box(
+                            x.wrapping_mul(6364136223846793005).wrapping_add(1),
+                        );
+                    }
+                })
+            })
+            .collect();
+        let mut seconds = vec![Vec::new(); modes.len()];
+        let mut run = || -> anyhow::Result<()> {
+            for k in 0..repeats {
+                for (m, (mode, flags)) in modes.iter().enumerate() {
+                    let prefix = format!(
+                        "bench-replay-{}-{neighbours}-{k}-{mode}",
+                        std::process::id()
+                    );
+                    let _daemon = start_alignd(&alignd, &prefix, flags)?;
+                    seconds[m].push(max_speed_replay(&replay, &prefix)?);
+                }
+            }
+            Ok(())
+        };
+        let result = run();
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        for s in spinners {
+            let _ = s.join();
+        }
+        result?;
+        let by_mode: Vec<_> = modes
+            .iter()
+            .zip(&mut seconds)
+            .map(|((mode, _), s)| {
+                s.sort_by(f64::total_cmp);
+                let median = s[s.len() / 2];
+                println!(
+                    "alignd {mode}, {neighbours} CPU-bound neighbours: {REPLAY_SAMPLES} samples \
+                     at max speed in {median:.3} s median ({:.0} samples/s; runs {s:.3?})",
+                    REPLAY_SAMPLES as f64 / median
+                );
+                json!({"mode": mode, "seconds": s, "median_s": median,
+                       "samples_per_s": REPLAY_SAMPLES as f64 / median})
+            })
+            .collect();
+        let ratio = seconds[0][seconds[0].len() / 2] / seconds[1][seconds[1].len() / 2];
+        println!("--parallel-axes / default throughput, {neighbours} neighbours: {ratio:.2}×");
+        loads.push(json!({"neighbours": neighbours, "by_mode": by_mode,
+                          "parallel_over_default_throughput": ratio}));
+    }
+    Ok(json!({"samples": REPLAY_SAMPLES, "repeats": repeats, "by_load": loads}))
+}
+
+/// One `sensor-replay play --scenario sway --speed max` into the alignd on `prefix`: the
+/// seconds it reports, after checking that alignd answered every sample.
+fn max_speed_replay(replay: &Path, prefix: &str) -> anyhow::Result<f64> {
+    let duration = format!("{}", REPLAY_SAMPLES as f64 / RATE_HZ);
+    let out = Command::new(replay)
+        .args(["--service-prefix", prefix, "play", "--scenario", "sway"])
+        .args(["--duration", &duration, "--speed", "max"])
+        .stdin(Stdio::null())
+        .output()
+        .with_context(|| format!("running {}", replay.display()))?;
+    let text = String::from_utf8_lossy(&out.stdout) + String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() {
+        bail!("sensor-replay failed ({}): {text}", out.status);
+    }
+    let line = text
+        .lines()
+        .find(|l| l.contains("sensor-replay: sent"))
+        .with_context(|| format!("no summary from sensor-replay: {text}"))?;
+    let seconds: f64 = line
+        .split(" samples in ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .with_context(|| format!("no time in {line:?}"))?;
+    let all = format!("answered {REPLAY_SAMPLES} of {REPLAY_SAMPLES} ");
+    if !line.contains(&all) {
+        bail!("alignd did not answer every sample: {line:?}");
+    }
+    Ok(seconds)
+}
+
+/// alignd's RSS after start, then every 0.5 s while `sensor-replay` plays `samples` samples at
+/// maximum speed, and at the end.
+fn alignd_memory(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::Value> {
+    let alignd = release_binary(bin_dir, "alignd")?;
+    let replay = release_binary(bin_dir, "sensor-replay")?;
+    let prefix = format!("bench-memory-{}", std::process::id());
+    let daemon = start_alignd(&alignd, &prefix, &[])?;
+    let pid = daemon.0.id();
     thread::sleep(Duration::from_millis(500));
     let after_start = rss_kib(pid)?;
     let duration = format!("{}", samples as f64 / RATE_HZ);
