@@ -627,7 +627,8 @@ fn a_restart_request_restarts_the_alignment_without_losing_samples() {
         ],
         &log,
     );
-    // 20 s of data in 5 s of wall time; the restart lands in the middle.
+    // 60 s of data in 15 s of wall time; the restart lands after 6 s of data, with room to spare
+    // on a loaded machine (it must come at least 5 s of data before the end).
     let mut replay = Proc::spawn(
         "sensor-replay play",
         &binary("sensor-replay"),
@@ -638,7 +639,7 @@ fn a_restart_request_restarts_the_alignment_without_losing_samples() {
             "--scenario",
             "sway",
             "--duration",
-            "20",
+            "60",
             "--speed",
             "4",
             "--wait-subscriber-s",
@@ -687,7 +688,7 @@ fn a_restart_request_restarts_the_alignment_without_losing_samples() {
     assert_eq!(status.code(), Some(0), "{}", read_log(&log));
 
     let (_, records) = read_attitude_recording(File::open(&bin).unwrap()).unwrap();
-    assert_eq!(records.len(), 4000);
+    assert_eq!(records.len(), 12_000);
     assert!(
         records
             .iter()
@@ -709,5 +710,5 @@ fn a_restart_request_restarts_the_alignment_without_losing_samples() {
     assert!(records[at..at + 990]
         .iter()
         .all(|r| r.state == AlignState::Initialising && r.yaw_deg.is_nan()));
-    assert!(records.last().unwrap().elapsed_s < 20.0 - 2.0);
+    assert!(records.last().unwrap().elapsed_s < 60.0 - 2.0);
 }
