@@ -21,13 +21,14 @@
 //! - **by default, run to completion per sample**: the [`Inline`] inlet steps the three
 //!   method stages and the publish step for each message as it is accepted; a busy-polling
 //!   ingest (`--busy-poll`) answers without any futex wake-up;
-//! - **with `--parallel-axes`, run to completion per batch**: the [`Batched`] inlet collects
-//!   what the ingest stage accepted in one wake-up (everything waiting in `P/imu`, up to
-//!   `queue_capacity` messages) and mechanises it. A batch whose axis work would not pay for a
-//!   hand-off ([`FanOutCosts`]: a paced stream, one epoch per batch, or cheap axes) then goes on
-//!   message by message through the axes, the solve and the sink, exactly as by default (no
-//!   batch of snapshots built and walked again, so a backlog costs what it does by default); a
-//!   batch where it pays is spread over the axes: this thread identifies axis 0 while two workers, each
+//! - **with `--parallel-axes`, run to completion per batch where that pays**: while a full
+//!   batch of axis work would not pay for a hand-off to the workers ([`FanOutCosts`], measured
+//!   as the run goes: cheap axes, or a crowded machine), the [`Batched`] inlet takes each
+//!   message straight on through every stage as by default, and times one epoch's axis work in
+//!   16. Once a full batch would pay, it collects what the ingest stage accepted in one wake-up
+//!   (everything waiting in `P/imu`, up to `queue_capacity` messages) and mechanises it; a
+//!   batch of one epoch (a paced stream) then goes on message by message, and a larger one is
+//!   spread over the axes: this thread identifies axis 0 while two workers, each
 //!   lent one axis's [`AxisStage`] with the batch's epochs, identify axes 1 and 2, and hand the
 //!   stage and the snapshots back through lock-free bounded crossbeam channels (a waiting
 //!   thread spins briefly before it parks). One hand-off per batch, not per sample.
@@ -445,6 +446,13 @@ pub struct Batched<K> {
     sink: K,
     capacity: usize,
     pending: Vec<Input>,
+    /// Whether messages are collected into `pending` (a full batch would pay for a hand-off,
+    /// as [`FanOutCosts`] judged at the last flush) or go straight on, one by one.
+    collecting: bool,
+    /// One message's mechanised output, on its way straight on (reused).
+    mechanised: Vec<Msg<Mechanised>>,
+    /// The messages that went straight on since the last flush, and their axis work.
+    streamed: Streamed,
     load: Load,
     /// As [`Inline::failure`].
     failure: Option<(&'static str, anyhow::Error)>,
@@ -468,9 +476,29 @@ impl<K: Sink> Batched<K> {
             sink,
             capacity,
             pending: Vec::with_capacity(capacity),
+            collecting: false,
+            mechanised: Vec::with_capacity(2),
+            streamed: Streamed::default(),
             load: Load::default(),
             failure: None,
         })
+    }
+
+    /// One message straight through every stage, as the default pipeline takes it.
+    fn straight_on(&mut self, msg: Input) -> Result<(), (&'static str, anyhow::Error)> {
+        self.streamed.messages += 1;
+        let mut mechanised = std::mem::take(&mut self.mechanised);
+        self.mechanise
+            .step(msg, &mut |m| {
+                mechanised.push(m);
+                Ok(())
+            })
+            .map_err(|e| ("alignment", e))?;
+        for m in mechanised.drain(..) {
+            self.onward(m)?;
+        }
+        self.mechanised = mechanised;
+        Ok(())
     }
 
     /// The pending batch through every stage; the failing stage's name on error.
@@ -512,35 +540,42 @@ impl<K: Sink> Batched<K> {
         Ok(())
     }
 
-    /// A batch that stays on this thread: every message through the inline axes (their
-    /// work timed for [`FanOutCosts`]), the solve and the sink, one after the other.
+    /// A batch that stays on this thread: every message on through the inline axes, the
+    /// solve and the sink, one after the other.
     fn stream(
         &mut self,
         mechanised: Vec<Msg<Mechanised>>,
     ) -> Result<(), (&'static str, anyhow::Error)> {
-        let (mut epochs, mut work) = (0, std::time::Duration::ZERO);
         for msg in mechanised {
-            let msg = match msg {
-                Msg::Sample(m) => {
-                    let timed = m.epoch.is_some();
-                    let start = std::time::Instant::now();
-                    let identified = self.axes.inline.identify(m);
-                    if timed {
-                        work += start.elapsed();
-                        epochs += 1;
-                    }
-                    Msg::Sample(identified)
-                }
-                Msg::Restart(cause) => {
-                    self.axes.inline.restart().map_err(|e| ("alignment", e))?;
-                    Msg::Restart(cause)
-                }
-                Msg::Status(counters) => Msg::Status(counters),
-            };
-            self.publish(msg)?;
+            self.onward(msg)?;
         }
-        self.axes.costs.inline(epochs, work);
         Ok(())
+    }
+
+    /// One mechanised message through the inline axes (their work timed for
+    /// [`FanOutCosts`]), the solve and the sink.
+    fn onward(&mut self, msg: Msg<Mechanised>) -> Result<(), (&'static str, anyhow::Error)> {
+        let msg = match msg {
+            Msg::Sample(m) => {
+                // One epoch in TIMED_EVERY is timed: the clock reads cost more than a
+                // fraction of a µs of axis work.
+                let timed = m.epoch.is_some() && self.streamed.seen.is_multiple_of(TIMED_EVERY);
+                self.streamed.seen += usize::from(m.epoch.is_some());
+                let start = timed.then(std::time::Instant::now);
+                let identified = self.axes.inline.identify(m);
+                if let Some(start) = start {
+                    self.streamed.epochs += 1;
+                    self.streamed.work += start.elapsed();
+                }
+                Msg::Sample(identified)
+            }
+            Msg::Restart(cause) => {
+                self.axes.inline.restart().map_err(|e| ("alignment", e))?;
+                Msg::Restart(cause)
+            }
+            Msg::Status(counters) => Msg::Status(counters),
+        };
+        self.publish(msg)
     }
 
     /// One identified message through the solve to the sink.
@@ -567,6 +602,12 @@ impl<K: Sink> Inlet for Batched<K> {
         if self.failure.is_some() {
             return Err(Disconnected);
         }
+        if !self.collecting {
+            return self.straight_on(msg).map_err(|failure| {
+                self.failure = Some(failure);
+                Disconnected
+            });
+        }
         self.pending.push(msg);
         if self.pending.len() >= self.capacity {
             self.flush()?;
@@ -578,15 +619,41 @@ impl<K: Sink> Inlet for Batched<K> {
         if self.failure.is_some() {
             return Err(Disconnected);
         }
-        if self.pending.is_empty() {
-            return Ok(());
+        if !self.pending.is_empty() {
+            self.process().map_err(|failure| {
+                self.failure = Some(failure);
+                Disconnected
+            })?;
         }
-        self.process().map_err(|failure| {
-            self.failure = Some(failure);
-            Disconnected
-        })
+        // What went straight on since the last flush (taken in one wake-up) counts as one
+        // inline batch; the next messages are collected only if a full batch of them would pay
+        // for the workers.
+        let streamed = std::mem::take(&mut self.streamed);
+        if streamed.messages > 0 {
+            for stage in &mut self.load.stages {
+                stage.took(streamed.messages, streamed.messages);
+            }
+        }
+        self.axes.costs.inline(streamed.epochs, streamed.work);
+        self.collecting = self.axes.costs.fan_out(self.capacity);
+        Ok(())
     }
 }
+
+/// What went straight on through [`Batched`] since its last flush.
+#[derive(Debug, Default)]
+struct Streamed {
+    /// Messages taken.
+    messages: usize,
+    /// Epochs identified.
+    seen: usize,
+    /// Epochs timed (one in [`TIMED_EVERY`]), and the time their axis work took.
+    epochs: usize,
+    work: std::time::Duration,
+}
+
+/// One epoch in this many that goes straight on through [`Batched`] has its axis work timed.
+const TIMED_EVERY: usize = 16;
 
 /// One axis's identification lent to a worker with a batch of epochs, and what comes back.
 type AxisJob = (AxisStage, Vec<Epoch>);
@@ -1238,9 +1305,10 @@ mod tests {
             let load = load.expect("a status was published");
             let peaks = load.stages.map(|s| s.batch_peak);
             let ingest = peaks[0];
-            // A paced stream (a flush per sample) is taken one sample at a time; a backlog
-            // of 100 in batches bounded by the capacity.
-            let want = if flush_every == 1 { 1 } else { 64 };
+            // A paced stream (a flush per sample) is taken one sample at a time; a backlog of
+            // 100 per wake-up shows as such: 100 gone straight on (the first wake-up, before
+            // the axes' cost is known) or batches bounded by the capacity.
+            let want = if flush_every == 1 { 1 } else { 100 };
             assert_eq!(
                 ingest, want,
                 "parallel_axes={parallel_axes} every {flush_every}"
