@@ -10,12 +10,19 @@
 //!
 //! A run killed by SIGKILL (no destructors) can leave its `.tmp` file behind, never a partial
 //! destination.
+//!
+//! A large output does not wait for the disk only at the end: every 32 MiB written,
+//! a background thread writes back what the kernel holds so far (an fdatasync of a duplicate of
+//! the file descriptor) while the writer goes on, so the commit's fsync has only the tail left
+//! (the 170 MB attitude CSV of a 1-hour file: BENCHMARKS.md). A failed write-back fails the
+//! commit, as the fsync itself would.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, BufWriter, Write};
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::thread::JoinHandle;
 
 /// Creating, committing or checking an output failed.
 #[derive(Debug, thiserror::Error)]
@@ -77,6 +84,51 @@ pub struct AtomicFile {
     temp: PathBuf,
     /// `None` once committed.
     file: Option<BufWriter<File>>,
+    write_back: WriteBack,
+}
+
+/// Bytes written between two background write-backs of an [`AtomicFile`].
+const WRITE_BACK_BYTES: u64 = 32 << 20;
+
+/// The background write-back of an [`AtomicFile`] (the module's doc).
+#[derive(Debug, Default)]
+struct WriteBack {
+    /// Bytes written since the last write-back started.
+    since: u64,
+    /// The write-back under way.
+    running: Option<JoinHandle<io::Result<()>>>,
+    /// A write-back that failed: the commit fails with it.
+    failed: Option<io::Error>,
+}
+
+impl WriteBack {
+    /// Waits for the write-back under way, keeping its failure.
+    fn wait(&mut self) {
+        if let Some(handle) = self.running.take() {
+            let result = handle
+                .join()
+                .unwrap_or_else(|_| Err(io::Error::other("the write-back thread panicked")));
+            if let Err(e) = result {
+                self.failed.get_or_insert(e);
+            }
+        }
+    }
+
+    /// Counts `n` bytes written to `file`; starts a write-back when enough have been and the
+    /// previous one is done.
+    fn wrote(&mut self, n: usize, file: &File) {
+        self.since += n as u64;
+        if self.since < WRITE_BACK_BYTES || self.running.as_ref().is_some_and(|h| !h.is_finished())
+        {
+            return;
+        }
+        self.wait();
+        // Without a duplicate descriptor there is no write-back; the commit's fsync does it all.
+        if let Ok(file) = file.try_clone() {
+            self.running = Some(std::thread::spawn(move || file.sync_data()));
+            self.since = 0;
+        }
+    }
 }
 
 impl AtomicFile {
@@ -105,6 +157,7 @@ impl AtomicFile {
             dest,
             temp,
             file: Some(BufWriter::new(file)),
+            write_back: WriteBack::default(),
         })
     }
 
@@ -120,9 +173,11 @@ impl AtomicFile {
 
     /// Flushes and fsyncs the temporary file: everything but the rename.
     fn sync(&mut self) -> Result<(), OutputError> {
-        let result = match self.file.as_mut() {
-            Some(w) => w.flush().and_then(|()| w.get_ref().sync_all()),
-            None => Ok(()),
+        self.write_back.wait();
+        let result = match (self.write_back.failed.take(), self.file.as_mut()) {
+            (Some(e), _) => Err(e),
+            (None, Some(w)) => w.flush().and_then(|()| w.get_ref().sync_all()),
+            (None, None) => Ok(()),
         };
         result.map_err(|source| OutputError::Commit {
             path: self.dest.clone(),
@@ -139,11 +194,19 @@ impl AtomicFile {
 
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        self.writer()?.write(buf)
+        let n = self.writer()?.write(buf)?;
+        if let Some(w) = &self.file {
+            self.write_back.wrote(n, w.get_ref());
+        }
+        Ok(n)
     }
 
     fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
-        self.writer()?.write_all(buf)
+        self.writer()?.write_all(buf)?;
+        if let Some(w) = &self.file {
+            self.write_back.wrote(buf.len(), w.get_ref());
+        }
+        Ok(())
     }
 
     fn flush(&mut self) -> io::Result<()> {
@@ -487,5 +550,26 @@ mod tests {
         assert!(refuse_same_file(&input, &other).is_ok());
         assert!(refuse_same_file(&input, &s.0.join("new.csv")).is_ok());
         assert!(refuse_same_file(&s.0.join("absent.csv"), &input).is_ok());
+    }
+
+    /// A file of several write-back intervals: written back in the background as it grows, and
+    /// committed whole.
+    #[test]
+    fn a_large_file_is_written_back_as_it_grows_and_committed_whole() {
+        let dir = Scratch::new("write-back");
+        let dest = dir.0.join("big.bin");
+        let mut f = AtomicFile::create(&dest).unwrap();
+        let block: Vec<u8> = (0..1 << 20).map(|i: u32| (i % 251) as u8).collect();
+        let mut started = 0;
+        for _ in 0..80 {
+            let before = f.write_back.since;
+            f.write_all(&block).unwrap();
+            started += usize::from(f.write_back.since < before);
+        }
+        assert!(started >= 2, "{started} write-backs started");
+        f.commit().unwrap();
+        let back = fs::read(&dest).unwrap();
+        assert_eq!(back.len(), 80 << 20);
+        assert!(back.chunks(1 << 20).all(|c| c == block.as_slice()));
     }
 }
