@@ -184,11 +184,11 @@ pub fn scaled_by_fit(
     })
 }
 
-/// The a-posteriori variance factor of the rotation-constrained fusion (at 95 % confidence,
-/// [`variance_factor`]): the weighted
-/// residual of the three axes' Earth-rotation parameters against the fused rotation of the basis's i0
-/// vectors (the heading and up columns' free lengths refitted, linear given the rotation), per degree
-/// of freedom (9 values, 3 + 2 fitted: 4). Its covariance is that of a least-squares fit, which scales
+/// The a-posteriori variance factor of the rotation-constrained fusion, variance-matched for its
+/// few degrees of freedom ([`t_variance_factor`]): the weighted residual χ² of the three axes'
+/// Earth-rotation parameters against the fused rotation of the basis's i0 vectors (the heading and
+/// up columns' free lengths refitted, linear given the rotation), over ν − 2 with ν = 4 degrees of
+/// freedom (9 values, 3 + 2 fitted). Its covariance is that of a least-squares fit, which scales
 /// with this factor when the axes disagree with one rotation more than their covariances allow.
 /// `None` when a covariance is singular (the fusion would have failed too).
 pub fn fusion_variance_factor(
@@ -222,7 +222,17 @@ pub fn fusion_variance_factor(
             (r.transpose() * w * r)[0]
         })
         .sum();
-    Some(variance_factor(chi2, DOF))
+    Some(t_variance_factor(chi2, DOF))
+}
+
+/// The variance factor χ²/(ν − 2) of a χ² of ν > 2 degrees of freedom: an error scaled by a σ
+/// whose variance factor is estimated as χ²/ν is Student-t with ν degrees of freedom, of variance
+/// ν/(ν − 2), so σ² = σ_model² · χ²/(ν − 2) is the one for which RMS(error/σ) is 1 (and
+/// |error| > 3σ has probability 1.3 % for ν = 4). For the fusion's four degrees of freedom it is
+/// χ²/2: the 95 % bound χ²/χ²_4(5 %) = χ²/0.71 made the heading's σ 1.7× too large at 60 s
+/// (docs/sigma.md §2).
+fn t_variance_factor(chi2: f64, dof: f64) -> f64 {
+    chi2 / (dof - 2.0)
 }
 
 /// The 1σ tilt of the first reconstructed vector o1 = X·w1 in b0 about the b0 right and forward axes
