@@ -1,7 +1,7 @@
 //! Random sea states (`--scenario sea`): the public scenarios' samples are unchanged by the
 //! sum-of-sinusoids simulator, a sea state is drawn reproducibly from its seed within the documented
-//! envelope, and over a small Monte-Carlo of sea states the 1σ of `pkf` and `akf` is consistent
-//! with their actual error.
+//! envelope, and `simulate` writes every drawn value. The Monte-Carlo over sea states (σ
+//! consistency and the accuracy goals of `pkf`) is tests/sigma.rs.
 
 use sins_align::sim::{Scenario, Simulator, SCENARIOS};
 
@@ -92,7 +92,7 @@ fn sea_states_fill_the_documented_envelope() {
     assert!((rms(&accel) / 100.0 - 1.0).abs() < 0.1, "{}", rms(&accel));
 }
 
-// σ consistency over sea states (the 3σ share and RMS(error/σ) at 60, 120 and 300 s) is tests/sigma.rs.
+// σ consistency and the accuracy goals over the hundred sea states of `compare` are tests/sigma.rs.
 
 /// `sins-align simulate --scenario sea --seed N` writes the sea state `Scenario::sea(N)` draws,
 /// every value of it, to scenario.toml.
