@@ -151,7 +151,8 @@ pub fn fit_factor(axes: &[AxisSnapshot; 3]) -> f64 {
     variance_factor(nis, n as f64)
 }
 
-/// The variance factor that a χ² of `dof` degrees of freedom vouches for at 95 % confidence:
+/// The variance factor that a χ² of `dof` degrees of freedom vouches for at 95 % confidence (the
+/// innovations' [`fit_factor`], hundreds of degrees of freedom):
 /// χ² / χ²_{dof}(5 %), the one-sided upper bound of σ²_true/σ²_model (the 5 % quantile by the
 /// Wilson–Hilferty approximation, within 3 % of the exact one from 4 degrees of freedom on). Many
 /// degrees of freedom give χ²/dof; few cannot vouch for much less than the model claims (4: 1.4×
@@ -229,8 +230,8 @@ pub fn fusion_variance_factor(
 /// whose variance factor is estimated as χ²/ν is Student-t with ν degrees of freedom, of variance
 /// ν/(ν − 2), so σ² = σ_model² · χ²/(ν − 2) is the one for which RMS(error/σ) is 1 (and
 /// |error| > 3σ has probability 1.3 % for ν = 4). For the fusion's four degrees of freedom it is
-/// χ²/2: the 95 % bound χ²/χ²_4(5 %) = χ²/0.71 made the heading's σ 1.7× too large at 60 s
-/// (docs/sigma.md §2).
+/// χ²/2: the 95 % bound χ²/χ²_4(5 %) = χ²/0.71 left the heading's σ 1.6× too large at 60 s over
+/// the sea states (docs/sigma.md §2).
 fn t_variance_factor(chi2: f64, dof: f64) -> f64 {
     chi2 / (dof - 2.0)
 }
@@ -284,6 +285,25 @@ mod tests {
         // Against the exact 5 % quantiles of χ²: 4 dof 0.7107, 30 dof 18.493.
         assert!((4.0 / variance_factor(4.0, 4.0) / 0.7107 - 1.0).abs() < 0.03);
         assert!((30.0 / variance_factor(30.0, 30.0) / 18.493 - 1.0).abs() < 0.01);
+    }
+
+    /// σ² = σ_model² · χ²/(ν − 2) gives E[(error/σ)²] = E[(ν − 2)/χ²_ν] = 1 for an error of the
+    /// model's variance: checked by quadrature over the χ² density of four degrees of freedom,
+    /// x e^{−x/2} / 4, against the 95 % bound, which gives about 0.36.
+    #[test]
+    fn the_fusion_factor_gives_a_unit_rms_of_error_over_sigma() {
+        let expect = |factor: &dyn Fn(f64) -> f64| {
+            let (dx, mut sum) = (1e-4, 0.0);
+            for k in 0..400_000 {
+                let x = (k as f64 + 0.5) * dx;
+                sum += x * (-x / 2.0).exp() / 4.0 / factor(x) * dx;
+            }
+            sum
+        };
+        let t = expect(&|x| t_variance_factor(x, 4.0));
+        assert!((t - 1.0).abs() < 1e-3, "{t}");
+        let bound = expect(&|x| variance_factor(x, 4.0));
+        assert!(bound > 0.3 && bound < 0.4, "{bound}");
     }
 
     /// Only the formal variance above the noise floor grows with the factor.
