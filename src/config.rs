@@ -462,6 +462,151 @@ pub fn keys(table: &toml::Table) -> Vec<(String, String)> {
     out
 }
 
+/// Why a method spec (`--methods`) cannot be read; each names the spec and, where one is at
+/// fault, its key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SpecError {
+    /// Nothing before the first `:`.
+    #[error("empty method spec '{0}' (expected NAME[:KEY=VALUE]..., e.g. akf:first=half)")]
+    Empty(String),
+    /// No method of that name.
+    #[error("method spec '{spec}'")]
+    Method {
+        /// The spec.
+        spec: String,
+        /// Why.
+        #[source]
+        source: MethodError,
+    },
+    /// An option without `=`.
+    #[error("method spec '{spec}': option '{option}' is not KEY=VALUE")]
+    Option {
+        /// The spec.
+        spec: String,
+        /// The option.
+        option: String,
+    },
+    /// A key given twice, or `name`, which is the part before the first `:`.
+    #[error("method spec '{spec}': key '{key}' {why}")]
+    Key {
+        /// The spec.
+        spec: String,
+        /// The key.
+        key: String,
+        /// What is wrong with it.
+        why: &'static str,
+    },
+    /// The method's configuration does not take this key or this value.
+    #[error("method spec '{spec}': {key} = {value}: {message}")]
+    Value {
+        /// The spec.
+        spec: String,
+        /// The key (dotted for nested tables, e.g. `sway.min_period_s`).
+        key: String,
+        /// The value as given.
+        value: String,
+        /// What the method's `[method]` table says about it.
+        message: String,
+    },
+}
+
+impl MethodConfig {
+    /// A method and options of its `[method]` section, as `compare --methods` takes it:
+    /// `NAME[:KEY=VALUE]...`, e.g. `akf:law=innovation:first=half`. Each VALUE is read as a TOML
+    /// value (`600`, `0.5`, `true`, `"half"`) and, when it is none, as a string (`half`); dotted
+    /// keys reach nested tables (`pkf:sway.min_period_s=4`). Keys not given keep the defaults.
+    pub fn from_spec(spec: &str) -> Result<MethodConfig, SpecError> {
+        MethodConfig::from_spec_over(spec, |m| m)
+    }
+
+    /// As [`Self::from_spec`], the options applied over `defaults` of the named method's defaults
+    /// (e.g. `|m| m.with_tn(run_length)`), so that a key the spec gives wins over both.
+    pub fn from_spec_over(
+        spec: &str,
+        defaults: impl FnOnce(MethodConfig) -> MethodConfig,
+    ) -> Result<MethodConfig, SpecError> {
+        let mut parts = spec.trim().split(':');
+        let name = parts.next().unwrap_or_default().trim();
+        if name.is_empty() {
+            return Err(SpecError::Empty(spec.to_owned()));
+        }
+        let base = defaults(
+            MethodConfig::by_name(name).map_err(|source| SpecError::Method {
+                spec: spec.to_owned(),
+                source,
+            })?,
+        );
+        let mut table = toml::Table::try_from(base).map_err(|e| SpecError::Value {
+            spec: spec.to_owned(),
+            key: "name".into(),
+            value: name.into(),
+            message: e.to_string(),
+        })?;
+        let mut given: Vec<&str> = Vec::new();
+        let mut config = base;
+        for option in parts {
+            let (key, value) = option.split_once('=').ok_or_else(|| SpecError::Option {
+                spec: spec.to_owned(),
+                option: option.to_owned(),
+            })?;
+            let (key, value) = (key.trim(), value.trim());
+            let why = if key == "name" {
+                Some("is the part before the first ':'")
+            } else if given.contains(&key) {
+                Some("is given twice")
+            } else {
+                None
+            };
+            if let Some(why) = why {
+                return Err(SpecError::Key {
+                    spec: spec.to_owned(),
+                    key: key.to_owned(),
+                    why,
+                });
+            }
+            given.push(key);
+            let bad = |message: String| SpecError::Value {
+                spec: spec.to_owned(),
+                key: key.to_owned(),
+                value: value.to_owned(),
+                message,
+            };
+            insert_dotted(&mut table, key, spec_value(value)).map_err(bad)?;
+            // Checked option by option, so that the error names the key at fault.
+            config = toml::Value::Table(table.clone())
+                .try_into()
+                .map_err(|e: toml::de::Error| bad(e.message().to_owned()))?;
+        }
+        Ok(config)
+    }
+}
+
+/// A spec's VALUE: a TOML value if it is one, else the text as a string.
+fn spec_value(text: &str) -> toml::Value {
+    toml::from_str::<toml::Table>(&format!("v = {text}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(text.to_owned()))
+}
+
+/// Sets `key` in `table`; a dotted key sets it in the nested table, created when absent (e.g. an
+/// unset optional band).
+fn insert_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
+    match key.split_once('.') {
+        None => {
+            table.insert(key.to_owned(), value);
+            Ok(())
+        }
+        Some((head, rest)) => match table
+            .entry(head)
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        {
+            toml::Value::Table(inner) => insert_dotted(inner, rest, value),
+            _ => Err(format!("'{head}' is not a table of this method")),
+        },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -578,6 +723,75 @@ mod tests {
                 .unwrap_err()
                 .to_string();
             assert!(e.contains(needle), "{text:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn method_specs_set_any_key_of_the_method_over_the_defaults() {
+        use crate::identification::FirstVector;
+        use crate::methods::{AkfConfig, AkfLaw};
+        assert_eq!(
+            MethodConfig::from_spec("trad").unwrap(),
+            MethodConfig::by_name("trad").unwrap()
+        );
+        let akf = MethodConfig::from_spec(" akf:law=innovation:first=half:ar_order=2:tn=300 ");
+        let expected = AkfConfig {
+            law: AkfLaw::Innovation,
+            first: FirstVector::Half,
+            ar_order: 2,
+            tn: 300.0,
+            ..AkfConfig::default()
+        };
+        assert_eq!(akf.unwrap(), MethodConfig::Akf(expected));
+        // Quoted strings and floats are TOML values; the spec's tn wins over the caller's default.
+        let rls =
+            MethodConfig::from_spec_over("rls:first=\"initial\":tn=120.5", |m| m.with_tn(600.0));
+        match rls.unwrap() {
+            MethodConfig::Rls(r) => assert_eq!((r.first, r.tn), (FirstVector::Initial, 120.5)),
+            other => panic!("{other:?}"),
+        }
+        match MethodConfig::from_spec_over("rls", |m| m.with_tn(900.0)).unwrap() {
+            MethodConfig::Rls(r) => assert_eq!(r.tn, 900.0),
+            other => panic!("{other:?}"),
+        }
+        // Dotted keys reach nested tables, existing or not.
+        let mut table: toml::Table = toml::from_str("a = 1\n[b]\nc = 2\n").unwrap();
+        insert_dotted(&mut table, "b.c", spec_value("3")).unwrap();
+        insert_dotted(&mut table, "d.e", spec_value("x")).unwrap();
+        assert_eq!(table.to_string(), "a = 1\n\n[b]\nc = 3\n\n[d]\ne = \"x\"\n");
+        assert!(insert_dotted(&mut table, "a.b", spec_value("1")).is_err());
+    }
+
+    #[test]
+    fn bad_method_specs_name_the_key_at_fault() {
+        for (spec, needles) in [
+            ("", &["empty method spec"][..]),
+            (":first=half", &["empty method spec"]),
+            ("magic:first=half", &["method spec 'magic:first=half'"]),
+            ("akf:first", &["option 'first' is not KEY=VALUE"]),
+            ("akf:", &["option '' is not KEY=VALUE"]),
+            (
+                "akf:first=half:first=initial",
+                &["key 'first' is given twice"],
+            ),
+            ("akf:name=rls", &["key 'name' is the part before"]),
+            ("trad:tn=300", &["tn = 300", "unknown field `tn`"]),
+            (
+                "akf:first=middle",
+                &["first = middle", "unknown variant `middle`"],
+            ),
+            ("akf:law=joint:ar_order=two", &["ar_order = two"]),
+            ("akf:tn=300:lambda0=yes", &["lambda0 = yes"]),
+            ("rls:first.x=1", &["first.x = 1", "'first' is not a table"]),
+        ] {
+            let e = MethodConfig::from_spec(spec).unwrap_err();
+            let text = format!(
+                "{e} {}",
+                std::error::Error::source(&e).map_or(String::new(), |s| s.to_string())
+            );
+            for needle in needles {
+                assert!(text.contains(needle), "{spec:?}: {text}");
+            }
         }
     }
 

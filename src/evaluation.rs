@@ -3,7 +3,7 @@
 
 use crate::attitude::{euler_error, euler_to_dcm, Euler};
 use crate::earth::Earth;
-use crate::limit::limit;
+use crate::limit::{limit, Limit};
 use crate::methods::{Aligner, Context, MethodConfig, MethodError};
 use crate::sim::{Scenario, ScenarioError, Simulator};
 use nalgebra::Vector3;
@@ -93,6 +93,14 @@ pub fn judge_run(
 /// The run's own accuracy limit (`limit_rms` of [`limit`], rad, [pitch, roll, yaw]) at each of
 /// `times`: its latitude and height, its sensor errors, the biases projected through its mean attitude.
 pub fn run_limits(scenario: &Scenario, times: &[f64]) -> Vec<Vector3<f64>> {
+    run_limit_parts(scenario, times)
+        .iter()
+        .map(|l| l.rms)
+        .collect()
+}
+
+/// As [`run_limits`], the whole [`Limit`] (bias share and white-noise floor apart) at each time.
+pub fn run_limit_parts(scenario: &Scenario, times: &[f64]) -> Vec<Limit> {
     let trajectory = scenario.trajectory();
     let earth = Earth::new(trajectory.latitude, trajectory.height);
     let errors = scenario.errors.to_si();
@@ -106,7 +114,6 @@ pub fn run_limits(scenario: &Scenario, times: &[f64]) -> Vec<Vector3<f64>> {
                 &trajectory.attitude(t),
                 t,
             )
-            .rms
         })
         .collect()
 }

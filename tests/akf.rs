@@ -1,12 +1,13 @@
 //! The joint coloured-noise filter of `akf` (docs/akf.md): closed-form checks on synthetic linear
-//! models, a small Monte-Carlo of its σ, and (ignored) the like-with-like measurement tables.
+//! models, small Monte-Carlos of its σ and of its yaw against `rls` (like with like: the same
+//! reconstruction), and `compare --methods` with method variants (the tables of docs/akf.md).
 //! Simulations: run with `cargo test --release --test akf`.
 
 // Index loops mirror the parameter and time indices of the checks.
 #![allow(clippy::needless_range_loop)]
 
 use sins_align::earth::ARCSEC;
-use sins_align::evaluation::{judge_run, run_limits, RunJudged, Stats};
+use sins_align::evaluation::{judge_run, RunJudged, Stats};
 use sins_align::identification::{ColouredFilter, MAX_PARAMS};
 use sins_align::methods::MethodConfig;
 use sins_align::sim::Scenario;
@@ -114,30 +115,13 @@ fn formal_covariance_is_honest_over_a_monte_carlo() {
     assert!(inside >= 0.95, "{:.1} % within 3σ", 100.0 * inside);
 }
 
-/// A variant of a method: `name` then `key=value` pairs of its `[method]` table, separated by `,`
-/// (values that are not numbers are strings), e.g. `akf,first=half,ar_order=0`.
-fn variant(spec: &str) -> MethodConfig {
-    let mut parts = spec.split(',');
-    let mut toml = format!("name = \"{}\"\n", parts.next().unwrap_or_default());
-    for kv in parts {
-        let (k, v) = kv.split_once('=').expect("key=value");
-        if v.parse::<f64>().is_ok() {
-            toml.push_str(&format!("{k} = {v}\n"));
-        } else {
-            toml.push_str(&format!("{k} = \"{v}\"\n"));
-        }
-    }
-    toml::from_str(&toml).unwrap_or_else(|e| panic!("variant '{spec}': {e}"))
-}
-
-/// Monte-Carlo of `specs` on `scenario` over `runs` seeds, at `times`.
-fn monte_carlo(
-    scenario: &str,
-    runs: u64,
-    specs: &[&str],
-    times: &[f64],
-) -> Vec<(RunJudged, Vec<nalgebra::Vector3<f64>>)> {
-    let methods: Vec<MethodConfig> = specs.iter().map(|s| variant(s).with_tn(600.0)).collect();
+/// Monte-Carlo of the method specs `specs` (`compare --methods`, T_n = 600 s) on `scenario` over
+/// seeds 1..=`runs`, at `times`; `AKF_THREADS` worker threads (default 1).
+fn monte_carlo(scenario: &str, runs: u64, specs: &[&str], times: &[f64]) -> Vec<RunJudged> {
+    let methods: Vec<MethodConfig> = specs
+        .iter()
+        .map(|s| MethodConfig::from_spec_over(s, |m| m.with_tn(600.0)).unwrap())
+        .collect();
     let seeds: Vec<u64> = (1..=runs).collect();
     let threads = std::env::var("AKF_THREADS")
         .ok()
@@ -154,15 +138,14 @@ fn monte_carlo(
                         .context()
                         .unwrap();
                     let judged = judge_run(&sc, seed, methods, &ctx, times).unwrap();
-                    let limits = run_limits(&sc, times);
-                    out.lock().unwrap().push((seed, judged, limits));
+                    out.lock().unwrap().push((seed, judged));
                 }
             });
         }
     });
     let mut v = out.into_inner().unwrap();
     v.sort_by_key(|r| r.0);
-    v.into_iter().map(|(_, j, l)| (j, l)).collect()
+    v.into_iter().map(|(_, j)| j).collect()
 }
 
 /// On `static` the joint filter's yaw covers its error as issue 7 defines it (≥ 95 % within 3σ over
@@ -173,7 +156,7 @@ fn joint_akf_yaw_sigma_is_honest_on_static() {
     let runs = monte_carlo("static", 12, &["akf", "rls"], &times);
     let yaw = |m: usize, ti: usize| -> Vec<(f64, f64)> {
         runs.iter()
-            .map(|(j, _)| {
+            .map(|j| {
                 let j = j[m][ti].expect("an estimate at 300 s");
                 (j.error[2], j.sigma[2])
             })
@@ -200,92 +183,138 @@ fn joint_akf_yaw_sigma_is_honest_on_static() {
     );
 }
 
-/// The tables of docs/akf.md. `AKF_SCENARIO` (default static), `AKF_RUNS` (50), `AKF_VARIANTS`
-/// (`;`-separated [`variant`] specs), `AKF_THREADS` (1), `AKF_STD` (arcsec targets of yaw std,
-/// `,`-separated). Run:
-/// `cargo test --release --test akf -- --ignored --nocapture tables`.
+/// RMS over the runs of the yaw error of method `m` at time index `ti`, rad.
+fn yaw_rms(runs: &[RunJudged], m: usize, ti: usize) -> f64 {
+    Stats::of(runs.iter().map(|j| j[m][ti].expect("an estimate").error[2])).rms
+}
+
+/// Like with like on `static`: with the same reconstruction (first vector at t2/2) the joint law
+/// and RLS reach the same yaw RMS within 5 % at 120, 300 and 600 s (50 runs: within 4 %,
+/// docs/akf.md), while the paper's reconstruction at t1 → 0 costs `akf` more than that at 600 s.
 #[test]
-#[ignore = "measurement: prints the tables of docs/akf.md"]
-fn tables() {
-    let env = |k: &str, d: &str| std::env::var(k).unwrap_or_else(|_| d.to_owned());
-    let scenario = env("AKF_SCENARIO", "static");
-    let runs: u64 = env("AKF_RUNS", "50").parse().unwrap();
-    let specs_s = env(
-        "AKF_VARIANTS",
-        "trad;rls,first=half;rls,first=initial;akf,first=initial;akf,first=half;\
-         akf,law=innovation,first=initial;akf,law=innovation,first=half",
+fn at_the_same_reconstruction_akf_and_rls_agree_on_static() {
+    let times = [120.0, 300.0, 600.0];
+    let specs = ["akf:first=half", "rls:first=half", "akf:first=initial"];
+    let runs = monte_carlo("static", 12, &specs, &times);
+    for ti in 0..times.len() {
+        let (akf, rls) = (yaw_rms(&runs, 0, ti), yaw_rms(&runs, 1, ti));
+        assert!(
+            (akf / rls - 1.0).abs() < 0.05,
+            "yaw RMS at {} s: {} {}″, {} {}″",
+            times[ti],
+            specs[0],
+            akf / ARCSEC,
+            specs[1],
+            rls / ARCSEC
+        );
+    }
+    let (half, initial) = (yaw_rms(&runs, 0, 2), yaw_rms(&runs, 2, 2));
+    assert!(
+        initial > 1.1 * half,
+        "yaw RMS at 600 s: first=initial {}″, first=half {}″",
+        initial / ARCSEC,
+        half / ARCSEC
     );
-    let specs: Vec<&str> = specs_s.split(';').collect();
-    let targets: Vec<f64> = env("AKF_STD", "150,100,60")
-        .split(',')
-        .map(|v| v.parse().unwrap())
-        .collect();
-    let step = 2.5;
-    let times: Vec<f64> = (1..=(600.0 / step) as u64)
-        .map(|k| k as f64 * step)
-        .collect();
-    let res = monte_carlo(&scenario, runs, &specs, &times);
-    let at = |t: f64| times.iter().position(|&x| (x - t).abs() < 1e-9).unwrap();
-    println!("\n### {scenario}, {runs} runs (seeds 1..={runs}), yaw in arcsec\n");
-    println!("| t (s) | variant | yaw mean | yaw std | yaw RMS | yaw ratio | pitch ratio | roll ratio | yaw ≤3σ | yaw e/σ |");
-    println!("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|");
-    for t in [60.0, 120.0, 300.0, 600.0] {
-        let ti = at(t);
-        for (m, spec) in specs.iter().enumerate() {
-            let js: Vec<_> = res
-                .iter()
-                .filter_map(|(j, l)| j[m][ti].map(|j| (j, l[ti])))
-                .collect();
-            let err = Stats::of(js.iter().map(|(j, _)| j.error[2] / ARCSEC));
-            let ratio = |a: usize| Stats::of(js.iter().map(|(j, l)| j.error[a] / l[a])).rms;
-            let z = Stats::of(js.iter().map(|(j, _)| j.error[2] / j.sigma[2])).rms;
-            let inside = js
-                .iter()
-                .filter(|(j, _)| j.error[2].abs() <= 3.0 * j.sigma[2])
-                .count();
-            println!(
-                "| {t} | `{spec}` | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {:.0} % | {:.2} |",
-                err.mean,
-                err.std,
-                err.rms,
-                ratio(2),
-                ratio(0),
-                ratio(1),
-                100.0 * inside as f64 / js.len().max(1) as f64,
-                z
+}
+
+/// Under heavy linear sway RLS fits the sway's constant velocity offset with the cubic, a yaw bias
+/// of degrees; the joint law's differenced measurement removes it: at 120 and 300 s the yaw RMS of
+/// `akf` is below a fifth of that of `rls`, both with either reconstruction (50 runs: 17–64×,
+/// docs/akf.md), and its σ covers its error.
+#[test]
+fn under_heavy_linear_sway_akf_removes_the_bias_of_rls() {
+    let times = [120.0, 300.0];
+    let specs = [
+        "akf:first=initial",
+        "rls:first=initial",
+        "akf:first=half",
+        "rls:first=half",
+    ];
+    let runs = monte_carlo("sway-heavy", 6, &specs, &times);
+    for ti in 0..times.len() {
+        for (akf, rls) in [(0, 1), (2, 3)] {
+            let (a, r) = (yaw_rms(&runs, akf, ti), yaw_rms(&runs, rls, ti));
+            assert!(
+                a < r / 5.0,
+                "yaw RMS at {} s: {} {}″, {} {}″",
+                times[ti],
+                specs[akf],
+                a / ARCSEC,
+                specs[rls],
+                r / ARCSEC
             );
+            let inside = runs
+                .iter()
+                .filter(|j| {
+                    let j = j[akf][ti].expect("an estimate");
+                    j.error[2].abs() <= 3.0 * j.sigma[2]
+                })
+                .count();
+            assert_eq!(inside, runs.len(), "{} at {} s", specs[akf], times[ti]);
         }
     }
-    println!(
-        "\nTime from which the yaw standard deviation over the runs stays below the target:\n"
+}
+
+/// `compare --methods` takes method variants, labels each row with its spec (and, with
+/// `--spread`, the spread section's), and names the key of a bad spec before any run.
+#[test]
+fn compare_takes_method_variants_and_names_a_bad_key() {
+    let compare = |methods: &str, spread: bool| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_sins-align"))
+            .args([
+                "compare",
+                "--scenario",
+                "sway",
+                "--runs",
+                "2",
+                "--duration",
+                "60",
+            ])
+            .args(["--threads", "1", "--methods", methods])
+            .args(spread.then_some("--spread"))
+            .output()
+            .unwrap()
+    };
+    let methods = "rls:first=initial, akf:law=innovation:first=half,akf";
+    let out = compare(methods, true);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
-    println!(
-        "| variant | {} |",
-        targets
-            .iter()
-            .map(|t| format!("std < {t}″"))
-            .collect::<Vec<_>>()
-            .join(" | ")
-    );
-    println!("|---|{}", "---:|".repeat(targets.len()));
-    for (m, spec) in specs.iter().enumerate() {
-        let std_at = |ti: usize| {
-            let s = Stats::of(
-                res.iter()
-                    .filter_map(|(j, _)| j[m][ti].map(|j| j.error[2] / ARCSEC)),
-            );
-            (s.n == res.len()).then_some(s.std)
-        };
-        let cells: Vec<String> = targets
-            .iter()
-            .map(|&target| {
-                let ok = |ti: usize| std_at(ti).is_some_and(|s| s < target);
-                match (0..times.len()).rev().take_while(|&ti| ok(ti)).last() {
-                    Some(ti) => format!("{} s", times[ti]),
-                    None => "> 600 s".to_owned(),
-                }
-            })
-            .collect();
-        println!("| `{spec}` | {} |", cells.join(" | "));
+    for label in ["rls:first=initial", "akf:law=innovation:first=half", "akf"] {
+        assert!(text.contains(&format!("| 60 | {label} | ")), "{text}");
+        assert!(text.contains(&format!("\n| {label} | ")), "{text}");
+        assert!(text.contains(&format!("- {label}: ")), "{text}");
+    }
+    assert!(text.contains("| *floor* | ± "), "{text}");
+    // Without --spread the output is the table and the times to accuracy alone.
+    let plain = String::from_utf8_lossy(&compare(methods, false).stdout).into_owned();
+    assert!(!plain.contains("*floor*"), "{plain}");
+    assert!(text.starts_with(&plain), "{plain}\n---\n{text}");
+    // Same seeds, same filter: the variant given twice under two spellings prints the same row.
+    let out = compare("akf:first=half,akf:first=\"half\"", false);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let row = |label: &str| {
+        let prefix = format!("| 60 | {label} | ");
+        text.lines()
+            .find_map(|l| l.strip_prefix(&prefix).map(str::to_owned))
+            .unwrap_or_else(|| panic!("{label}: {text}"))
+    };
+    assert_eq!(row("akf:first=half"), row("akf:first=\"half\""));
+    for (methods, needle) in [
+        ("akf:first=middle", "first = middle"),
+        ("rls:frist=half", "unknown field `frist`"),
+        ("akf:ar_order=9", "method.ar_order = 9"),
+        ("kalman", "unknown method 'kalman'"),
+    ] {
+        let out = compare(methods, false);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{methods}");
+        assert!(
+            err.contains(needle) && err.contains("--methods"),
+            "{methods}: {err}"
+        );
     }
 }

@@ -1,14 +1,17 @@
 //! `sins-align compare`: Monte-Carlo table like the seed paper's Tab. 4, beside the theoretical limit,
 //! with how well each method's 1σ covers its error and when its heading comes within 2× and 1.2× of
-//! the limit. With `--scenario sea` every run is a new sea state (seed, seed + 1, …), so the
+//! the limit, and (`--spread`, the seed paper's own comparison) the spread of each method's heading and when it
+//! falls within 2× and 1.2× of the white-noise floor. `--methods` takes variants of a method
+//! (`rls:first=initial`, [`MethodConfig::from_spec`]), so that the filter law and the
+//! reconstruction can be compared apart. With `--scenario sea` every run is a new sea state (seed, seed + 1, …), so the
 //! statistics are over sea states as well as noise, each run judged against its own limit.
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use nalgebra::Vector3;
 use sins_align::earth::ARCSEC;
-use sins_align::evaluation::{judge_run, report_times, run_limits, RunJudged, Stats};
+use sins_align::evaluation::{judge_run, report_times, run_limit_parts, RunJudged, Stats};
 use sins_align::io::AtomicFile;
+use sins_align::limit::Limit;
 use sins_align::sim::{Scenario, SEA};
 use sins_align::{ranges, AlignmentConfig, MethodConfig, METHODS};
 use std::path::PathBuf;
@@ -33,7 +36,7 @@ pub struct Args {
     /// First noise seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Comma-separated methods (default: all).
+    /// Comma-separated methods, each NAME[:KEY=VALUE]... with keys of that method's [method] section, e.g. trad,rls:first=initial,akf:law=innovation:first=half (default: all, with their defaults).
     #[arg(long, value_delimiter = ',')]
     methods: Vec<String>,
     /// Worker threads (default: all cores) (allowed: [1, 1024]).
@@ -42,6 +45,9 @@ pub struct Args {
     /// Draw RMS error versus time per method to this SVG file (replaced only when the run succeeds).
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// Also print the seed paper's own comparison: each method's yaw mean ± standard deviation over the runs at the report times, and when that standard deviation falls within 2× and 1.2× of the white-noise floor.
+    #[arg(long)]
+    spread: bool,
 }
 
 /// Most Monte-Carlo runs.
@@ -50,17 +56,18 @@ const MAX_RUNS: u64 = 100_000;
 const MAX_THREADS: u64 = 1024;
 /// Interval of the plotted curves and of the time-to-accuracy search, s.
 const PLOT_STEP_S: f64 = 0.5;
-/// The multiples of the limit whose time to accuracy is reported.
+/// The multiples of the limit whose time to accuracy is reported, and the multiples of the
+/// white-noise floor whose time to spread is.
 const ACCURACY_FACTORS: [f64; 2] = [2.0, 1.2];
 /// A method's error is covered when |error| ≤ this many σ.
 const COVERAGE_SIGMAS: f64 = 3.0;
 /// The angles' names, in the order of the error and σ vectors.
 const ANGLES: [&str; 3] = ["pitch", "roll", "yaw"];
 
-/// One run: its answers and its own limit_rms, both at every time of the grid.
+/// One run: its answers and its own limit, both at every time of the grid.
 struct Run {
     judged: RunJudged,
-    limits: Vec<Vector3<f64>>,
+    limits: Vec<Limit>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -83,19 +90,28 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     })?;
     // Created before the runs, so that an unwritable --plot fails at once, not after them.
     let plot = a.plot.as_ref().map(AtomicFile::create).transpose()?;
-    let names: Vec<&str> = if a.methods.is_empty() {
-        METHODS.to_vec()
+    // Each method's label is its spec as given.
+    let names: Vec<String> = if a.methods.is_empty() {
+        METHODS.iter().map(|m| m.to_string()).collect()
     } else {
-        a.methods.iter().map(String::as_str).collect()
+        a.methods.iter().map(|m| m.trim().to_owned()).collect()
     };
-    // The identification methods are normalised to the run's length.
-    let methods = names
-        .iter()
-        .map(|m| Ok(MethodConfig::by_name(m)?.with_tn(duration_s.max(1.0))))
-        .collect::<Result<Vec<_>, sins_align::methods::MethodError>>()?;
     // Each run's own site; the sensor specification is the default one (the public scenarios' 1σ).
     let context_of = |s: &Scenario| AlignmentConfig::at(s.latitude_deg, s.height_m).context();
-    let start_s = context_of(&first)?.start_s;
+    let first_context = context_of(&first)?;
+    let start_s = first_context.start_s;
+    // The identification methods are normalised to the run's length unless the spec sets tn.
+    let methods = names
+        .iter()
+        .map(|spec| {
+            let m = MethodConfig::from_spec_over(spec, |m| m.with_tn(duration_s.max(1.0)))
+                .context("--methods")?;
+            // Built once here, so that a value out of its range fails before the runs.
+            m.build(&first_context)
+                .with_context(|| format!("--methods: method spec '{spec}'"))?;
+            Ok(m)
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let mut times: Vec<f64> = (1..=(duration_s / PLOT_STEP_S).floor() as u64)
         .map(|k| k as f64 * PLOT_STEP_S)
         .collect();
@@ -130,7 +146,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                         let scenario = scenario_of(seed)?;
                         let ctx = context_of(&scenario)?;
                         let judged = judge_run(&scenario, seed, &methods, &ctx, &times)?;
-                        let limits = run_limits(&scenario, &times);
+                        let limits = run_limit_parts(&scenario, &times);
                         results
                             .lock()
                             .expect("no worker panics while holding the lock")
@@ -161,7 +177,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let ratio = |m: usize, ti: usize, angle: usize| {
         Stats::of(
             runs.iter()
-                .filter_map(|r| r.judged[m][ti].map(|j| j.error[angle] / r.limits[ti][angle])),
+                .filter_map(|r| r.judged[m][ti].map(|j| j.error[angle] / r.limits[ti].rms[angle])),
         )
     };
     let normalised = |m: usize, ti: usize, angle: usize| {
@@ -180,8 +196,28 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 });
         100.0 * inside as f64 / n.max(1) as f64
     };
-    let limit_rms =
-        |ti: usize, angle: usize| Stats::of(runs.iter().map(|r| r.limits[ti][angle] / ARCSEC)).rms;
+    let limit_rms = |ti: usize, angle: usize| {
+        Stats::of(runs.iter().map(|r| r.limits[ti].rms[angle] / ARCSEC)).rms
+    };
+    // The spread of the errors in units of each run's white-noise floor (eq. 25): over sea states
+    // the floor differs from run to run.
+    let spread =
+        |m: usize, ti: usize, angle: usize| {
+            Stats::of(runs.iter().filter_map(|r| {
+                r.judged[m][ti].map(|j| j.error[angle] / r.limits[ti].floor[angle])
+            }))
+        };
+    let floor_rms = |ti: usize, angle: usize| {
+        Stats::of(runs.iter().map(|r| r.limits[ti].floor[angle] / ARCSEC)).rms
+    };
+    // The first grid time from which `ok` holds to the end of the run.
+    let from = |ok: &dyn Fn(usize) -> bool| {
+        (0..times.len())
+            .rev()
+            .take_while(|&ti| ok(ti))
+            .last()
+            .map(|ti| times[ti])
+    };
     let at = |c: f64| {
         times
             .iter()
@@ -252,8 +288,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 let r = ratio(m, ti, 2);
                 r.n == runs.len() && r.rms < f
             };
-            match (0..times.len()).rev().take_while(|&ti| ok(ti)).last() {
-                Some(ti) => format!("from {} s", times[ti]),
+            match from(&ok) {
+                Some(t) => format!("from {t} s"),
                 None => format!("not within {duration_s} s"),
             }
         });
@@ -261,6 +297,55 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "- {name}: < {}× {}, < {}× {}",
             ACCURACY_FACTORS[0], cells[0], ACCURACY_FACTORS[1], cells[1]
         );
+    }
+
+    if a.spread {
+        println!(
+            "\nSpread, the seed paper's comparison: yaw mean ± standard deviation over the runs (arcsec), and the first time after which the standard deviation of the yaw error over each run's white-noise floor (eq. 25: what the sensor's random walks leave, the *floor* row) stays below {}× and {}× (on the {PLOT_STEP_S} s grid, every run with an estimate).\n",
+            ACCURACY_FACTORS[0], ACCURACY_FACTORS[1]
+        );
+        let columns: Vec<String> = checkpoints.iter().map(|c| format!("{c} s")).collect();
+        println!(
+            "| method | {} | std < {}× floor | std < {}× floor |",
+            columns.join(" | "),
+            ACCURACY_FACTORS[0],
+            ACCURACY_FACTORS[1]
+        );
+        println!("|---|{}---:|---:|", "---:|".repeat(checkpoints.len()));
+        let floors = checkpoints
+            .iter()
+            .map(|&c| Ok(format!("± {:.1}", floor_rms(at(c)?, 2))))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        println!("| *floor* | {} | | |", floors.join(" | "));
+        for (m, name) in names.iter().enumerate() {
+            let cells = checkpoints
+                .iter()
+                .map(|&c| {
+                    let s = errors(m, at(c)?, 2);
+                    Ok(if s.n == 0 {
+                        "no estimate".to_owned()
+                    } else {
+                        format!("{:.1} ± {:.1}", s.mean, s.std)
+                    })
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let reach = ACCURACY_FACTORS.map(|f| {
+                let ok = |ti: usize| {
+                    let s = spread(m, ti, 2);
+                    s.n == runs.len() && s.std < f
+                };
+                match from(&ok) {
+                    Some(t) => format!("{t} s"),
+                    None => format!("> {duration_s} s"),
+                }
+            });
+            println!(
+                "| {name} | {} | {} | {} |",
+                cells.join(" | "),
+                reach[0],
+                reach[1]
+            );
+        }
     }
 
     if let Some(plot) = plot {

@@ -1,6 +1,5 @@
 //! `akf`: the seed paper's method as we reconstruct it. Per axis the paper's apparent-velocity model
-//! V^{b0} = B·[τ, τ², τ³], τ = t/T_n, and the first reconstructed vector at the initial time (eq. 18),
-//! identified by one of two laws:
+//! V^{b0} = B·[τ, τ², τ³], τ = t/T_n, identified by one of two laws:
 //!
 //! * `joint` (default; docs/akf.md): an extended Kalman filter of B jointly with an AR model of the
 //!   coloured noise of the differenced measurement, Λ its recursively estimated innovation variance:
@@ -8,10 +7,13 @@
 //! * `innovation` (the earlier reading, §6.2): the `rls` filter with the running mean of the squared
 //!   innovations Λ in place of a configured R.
 //!
-//! Neither needs noise statistics. Valid up to about 600 s–30 min: the t → 0 vector extrapolates the
-//! truncated cubic, so the truncation (growing as T⁴) costs more than in `rls`. Measured on error-free
-//! `static` data with T_n = T and the `innovation` law: below 0.1″ at 600 s, 23″ of yaw and 8″ of level
-//! at 3600 s, about 200″ at 14 400 s (docs/alignment.md §13).
+//! Neither needs noise statistics. The first reconstructed vector is taken where the paper takes
+//! it, at t1 → 0 (eq. 18, `first = "initial"`, the default); `first = "half"` (t2/2, `rls`'s
+//! default) measured better on four of the five Monte-Carlo scenarios for either law but, with the
+//! joint law's AR(4), leaves 3″ of yaw on error-free `sway` at 600 s (docs/akf.md §7). At t1 → 0 the
+//! vector extrapolates the truncated cubic, so the truncation (growing as T⁴) costs more than in
+//! `rls`: measured on error-free `static` data with T_n = T and the `innovation` law, below 0.1″ at
+//! 600 s, 23″ of yaw and 8″ of level at 3600 s, about 200″ at 14 400 s (docs/alignment.md §13).
 
 use super::{Context, IdentificationConfig};
 use crate::identification::{FirstVector, Model, NoiseLaw};
@@ -48,7 +50,7 @@ pub struct AkfConfig {
     pub interval_s: f64,
     /// (m/s)², innovation law: initial innovation variance Λ_0.
     pub lambda0: f64,
-    /// initial | half | current: where the first reconstructed vector is taken (t1 -> 0, t2/2, or dV/dt at t2).
+    /// initial | half | current: where the first reconstructed vector is taken (t1 -> 0 as the paper, t2/2, or dV/dt at t2).
     pub first: FirstVector,
 }
 
