@@ -696,13 +696,13 @@ mod tests {
     #[test]
     fn method_sections_are_typed_by_name_and_unknown_keys_are_errors() {
         let c: AlignmentConfig = toml::from_str(
-            "[site]\nlatitude_deg = -12.5\n[method]\nname = \"akf\"\ntn = 300.0\nfirst = \"half\"\n",
+            "[site]\nlatitude_deg = -12.5\n[method]\nname = \"akf\"\ntn = 300.0\nfirst = \"initial\"\n",
         )
         .unwrap();
         match c.method {
             MethodConfig::Akf(a) => {
                 assert_eq!(a.tn, 300.0);
-                assert_eq!(a.first, crate::identification::FirstVector::Half);
+                assert_eq!(a.first, crate::identification::FirstVector::Initial);
                 assert_eq!(a.lambda0, crate::methods::AkfConfig::default().lambda0);
             }
             other => panic!("{other:?}"),

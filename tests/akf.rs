@@ -65,6 +65,39 @@ fn noise_free_data_are_identified_exactly() {
     }
 }
 
+/// Error-free data (no sensor errors; the sway, where there is one, is deterministic): the noise
+/// model may not absorb what the data predict exactly, so every variant of the joint law lands
+/// within the 1″ truncation bound of `tests/accuracy.rs` at 120, 300 and 600 s. Without that guard
+/// (docs/akf.md §3) `akf:first=half` left 3″ of yaw on `sway` at 600 s and `akf:interval_s=0`
+/// 59 000″ on `static` at 120 s.
+#[test]
+fn error_free_data_feed_no_noise_model() {
+    let specs = [
+        "akf:first=half",
+        "akf:first=initial",
+        "akf:interval_s=0",
+        "akf:first=initial:interval_s=0",
+    ];
+    let methods: Vec<MethodConfig> = specs
+        .iter()
+        .map(|s| MethodConfig::from_spec_over(s, |m| m.with_tn(600.0)).unwrap())
+        .collect();
+    let times = [120.0, 300.0, 600.0];
+    for name in ["static", "sway"] {
+        let sc = Scenario::by_name(name).unwrap().error_free();
+        let ctx = AlignmentConfig::at(sc.latitude_deg, sc.height_m)
+            .context()
+            .unwrap();
+        let judged = judge_run(&sc, 1, &methods, &ctx, &times).unwrap();
+        for (m, spec) in specs.iter().enumerate() {
+            for (ti, t) in times.iter().enumerate() {
+                let e = judged[m][ti].expect("an estimate").error / ARCSEC;
+                assert!(e.amax() < 1.0, "{name} {spec} at {t} s: {e:?}″");
+            }
+        }
+    }
+}
+
 /// On a linear model with AR(1) differenced noise the filter recovers the model and the AR
 /// coefficient within a few of its own σ, and Λ near the innovation variance.
 #[test]

@@ -336,6 +336,18 @@ impl ColouredFilter {
             + (x.transpose() * self.m[i][j] * x)[0]
     }
 
+    /// Σ w² = Σ_ij c_i c_j R_ij, the whitened residuals' sum of squares at X̂ and â.
+    fn whitened_sum(&self) -> f64 {
+        let c = self.c();
+        let mut sw = 0.0;
+        for i in 0..=self.order {
+            for j in 0..=self.order {
+                sw += c[i] * c[j] * self.residual_cov(i, j);
+            }
+        }
+        sw
+    }
+
     /// The rounding of a residual sum computed from the sums of squares: a few ε of Σ Δz².
     fn rounding(&self) -> f64 {
         ROUNDING_EPS * f64::EPSILON * self.s[0][0]
@@ -371,13 +383,13 @@ impl ColouredFilter {
                 self.solve_x();
             }
         }
-        // Λ = Σ w² / (terms − parameters), Σ w² = Σ_ij c_i c_j R_ij.
-        let c = self.c();
-        let mut sw = 0.0;
-        for i in 0..=p {
-            for j in 0..=p {
-                sw += c[i] * c[j] * self.residual_cov(i, j);
-            }
+        let mut sw = self.whitened_sum();
+        if sw <= self.rounding() && self.a.iter().any(|&v| v != 0.0) {
+            // The noise model predicts the residuals to the rounding of the sums: they are
+            // deterministic (noise-free data), not noise, and belong to no noise model.
+            self.a = VecA::zeros();
+            self.solve_x();
+            sw = self.whitened_sum();
         }
         let dof = self.count.saturating_sub((n + p) as u64).max(1) as f64;
         self.lambda = sw.max(self.rounding()) / dof;

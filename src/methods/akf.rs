@@ -7,13 +7,13 @@
 //! * `innovation` (the earlier reading, §6.2): the `rls` filter with the running mean of the squared
 //!   innovations Λ in place of a configured R.
 //!
-//! Neither needs noise statistics. The first reconstructed vector is taken where the paper takes
-//! it, at t1 → 0 (eq. 18, `first = "initial"`, the default); `first = "half"` (t2/2, `rls`'s
-//! default) measured better on four of the five Monte-Carlo scenarios for either law but, with the
-//! joint law's AR(4), leaves 3″ of yaw on error-free `sway` at 600 s (docs/akf.md §7). At t1 → 0 the
-//! vector extrapolates the truncated cubic, so the truncation (growing as T⁴) costs more than in
-//! `rls`: measured on error-free `static` data with T_n = T and the `innovation` law, below 0.1″ at
-//! 600 s, 23″ of yaw and 8″ of level at 3600 s, about 200″ at 14 400 s (docs/alignment.md §13).
+//! Neither needs noise statistics. The first reconstructed vector is taken at t2/2 as in `rls`
+//! (`first = "half"`, the default: measured better than the paper's t1 → 0, eq. 18, on four of the
+//! five Monte-Carlo scenarios, by 11–53 % in yaw RMS, docs/akf.md §6); `first = "initial"` is the
+//! paper's. At t1 → 0 the vector extrapolates the truncated cubic, so the truncation (growing as T⁴)
+//! costs more: measured on error-free `static` data with T_n = T and the `innovation` law, below
+//! 0.1″ at 600 s, 23″ of yaw and 8″ of level at 3600 s, about 200″ at 14 400 s (docs/alignment.md
+//! §13).
 
 use super::{Context, IdentificationConfig};
 use crate::identification::{FirstVector, Model, NoiseLaw};
@@ -50,7 +50,7 @@ pub struct AkfConfig {
     pub interval_s: f64,
     /// (m/s)², innovation law: initial innovation variance Λ_0.
     pub lambda0: f64,
-    /// initial | half | current: where the first reconstructed vector is taken (t1 -> 0 as the paper, t2/2, or dV/dt at t2).
+    /// half | initial | current: where the first reconstructed vector is taken (t2/2, t1 -> 0 as the paper, or dV/dt at t2).
     pub first: FirstVector,
 }
 
@@ -65,7 +65,8 @@ impl Default for AkfConfig {
             // 5-15 samples per period of a 5-15 s mooring sway, so the AR poles stay off the unit circle.
             interval_s: 1.0,
             lambda0: 1.0,
-            first: FirstVector::Initial,
+            // t2/2, as `rls`: better than the paper's t1 -> 0 on four of five scenarios (docs/akf.md §6).
+            first: FirstVector::Half,
         }
     }
 }
