@@ -80,7 +80,7 @@ pub struct Args {
     /// `trad` and `oba`: fit apparent velocities or apparent positions.
     #[arg(long, value_enum)]
     domain: Option<DomainArg>,
-    /// `rls` and `akf`: first reconstructed vector at the initial time, at t2/2, or the current specific force.
+    /// `rls` and `akf`: first reconstructed vector at the initial time (the paper's t1 → 0), at t2/2 (both methods' default), or the current specific force.
     #[arg(long, value_enum, alias = "akf-first")]
     first: Option<FirstArg>,
     /// Exit 1 if any record was rejected, a gap bridged or the alignment restarted.
