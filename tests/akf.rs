@@ -38,7 +38,7 @@ fn synthetic(x: [f64; 3], a: f64, sigma_w: f64, steps: usize, seed: u64) -> Colo
     for k in 0..=steps {
         let t = k as f64;
         let tau = t / 600.0;
-        let h = [tau, tau * tau, tau * tau * tau, 0.0, 0.0];
+        let h = [tau, tau * tau, tau * tau * tau, 0.0, 0.0, 0.0, 0.0];
         if k > 0 {
             u = a * u + sigma_w * rng.next();
             n += u;

@@ -1,10 +1,13 @@
-//! Long runs (issue 12): one hour of 200 Hz data. Run with `cargo test --release --test long_run`.
+//! Long runs (issue 12): one to four hours of 200 Hz data. Run with `cargo test --release --test long_run`.
 //!
-//! Over an hour the gyro bias is no longer small: C_b^{b0} drifts by ε·t (62″ at 1 h for 0.01 °/h on
-//! each axis), and the part of it about the vertical is invisible to gravity, so an i0 heading can
-//! carry some of it (docs/alignment.md §13). These tests hold `pkf` to the limit of eq. 24 plus at
-//! most that vertical drift, |ε_U|·t, for two bias sign patterns.
+//! Over hours the gyro bias is no longer small: in the computed b0 frame gravity turns about ω_ie + ε,
+//! so the apparent Earth-rate axis has another latitude and another rate than the site's, and a fit
+//! that holds them carries the difference into the heading, growing with t (docs/alignment.md §13).
+//! These tests hold `pkf` to the limit of eq. 24, within what the data can have resolved by then.
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use sins_align::attitude::{euler_error, euler_to_dcm};
 use sins_align::earth::{Earth, ARCSEC};
 use sins_align::evaluation::{evaluate_run, Stats};
@@ -49,25 +52,52 @@ fn yaw_limit(sc: &Scenario, t: f64) -> (f64, f64, f64) {
     )
 }
 
-/// Biases only, one hour on `sway`, the scenario's biases and the same with the z gyro bias
-/// negated: at 600 s and at 3600 s the default method's yaw is within 1.1·|ε_U|·t of the limit's bias
-/// (plus 5 % of it: the limit of eq. 24 is first order). With the first column's length held at 1 it
-/// drifted by −268″ and −313″ from 600 s to 3600 s and ended 4× the limit off.
+/// Biases only, on `sway`, the scenario's biases and the same with the z gyro bias negated: at
+/// 3600 s the default method's yaw is within 1.1·|ε_U|·t of the limit's bias (plus 5 % of it: the
+/// limit of eq. 24 is first order); at 4 h, where the apparent Earth rate's latitude and rate are
+/// determined, within 8 % of it, and pitch and roll within 3 %. With the site's latitude and rate held
+/// the yaw was 146″ and 91.5″ at 4 h against 52.5″ and 59.6″ (docs/alignment.md §13).
 #[test]
-fn bias_only_pkf_holds_over_an_hour() {
+fn bias_only_pkf_holds_over_four_hours() {
     let method = MethodConfig::by_name(sins_align::DEFAULT_METHOD).unwrap();
     for z_gyro in [1.0, -1.0] {
         let mut sc = scenario("sway", true);
+        sc.duration_s = 4.0 * HOUR;
         sc.errors.gyro_bias_dph[2] *= z_gyro;
-        let times = [600.0, HOUR];
+        let times = [HOUR, 4.0 * HOUR];
         let e = evaluate_run(&sc, 1, &[method], &context(&sc), &times).unwrap();
         for (k, &t) in times.iter().enumerate() {
-            let yaw = e[0][k].unwrap()[2] / ARCSEC;
+            let err = e[0][k].unwrap() / ARCSEC;
             let (bias, drift, _) = yaw_limit(&sc, t);
+            let allowed = if t > HOUR {
+                0.08 * bias.abs()
+            } else {
+                1.1 * drift + 0.05 * bias.abs()
+            };
             assert!(
-                (yaw - bias).abs() < 1.1 * drift + 0.05 * bias.abs(),
-                "z gyro ×{z_gyro}: yaw {yaw:.1}″ at {t} s, limit {bias:.1}″ (+ up to {drift:.1}″)"
+                (err[2] - bias).abs() < allowed,
+                "z gyro ×{z_gyro}: yaw {:.1}″ at {t} s, limit {bias:.1}″ (± {allowed:.1}″)",
+                err[2]
             );
+            let earth = Earth::new(sc.latitude_deg.to_radians(), sc.height_m);
+            let sim = Simulator::new(&sc, 1).unwrap();
+            let lim = limit(
+                &earth,
+                &sc.errors.to_si(),
+                &sim.truth(0.0),
+                &sim.truth(t),
+                t,
+            )
+            .bias
+                / ARCSEC;
+            for a in 0..2 {
+                assert!(
+                    (err[a] - lim[a]).abs() < 0.03 * lim[a].abs(),
+                    "z gyro ×{z_gyro}, angle {a} at {t} s: {:.2}″ against the limit {:.2}″",
+                    err[a],
+                    lim[a]
+                );
+            }
         }
     }
 }
@@ -144,4 +174,49 @@ fn decimated_trad_equals_full_history() {
         "kept up to {most_kept} epochs of {}",
         full.len()
     );
+}
+
+/// Biases only (no noise), one hour on `static` and `sway`, three seeded draws of biases at the
+/// scenarios' 1σ (0.01 °/h, 100 µg per axis, random signs and sizes): `pkf`'s pitch and roll at
+/// 3600 s equal the closed-form limit of eq. 24 within 3 % (+0.3″), and its yaw equals it within 5 %
+/// plus 0.45·(|ε_U| + |ε_N|)·t, the part of the apparent Earth-rate axis's tilt the fit has not yet
+/// resolved after an hour (docs/alignment.md §13; with the site's latitude held it was ε_U·t/2 for ε_U
+/// alone and grew without bound).
+#[test]
+fn random_biases_land_on_the_limit_after_an_hour() {
+    let method = MethodConfig::by_name(sins_align::DEFAULT_METHOD).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    for name in ["static", "sway"] {
+        for _ in 0..3 {
+            let mut sc = scenario(name, true);
+            let mut draw =
+                |s: f64| std::array::from_fn(|_| s * rng.sample::<f64, _>(StandardNormal));
+            sc.errors.gyro_bias_dph = draw(0.01);
+            sc.errors.accel_bias_ug = draw(100.0);
+            let e = evaluate_run(&sc, 1, &[method], &context(&sc), &[HOUR]).unwrap();
+            let err = e[0][0].unwrap() / ARCSEC;
+            let earth = Earth::new(sc.latitude_deg.to_radians(), sc.height_m);
+            let sim = Simulator::new(&sc, 1).unwrap();
+            let si = sc.errors.to_si();
+            let att0 = sim.truth(0.0);
+            let lim = limit(&earth, &si, &att0, &sim.truth(HOUR), HOUR).bias / ARCSEC;
+            let eps = euler_to_dcm(&att0) * si.gyro_bias;
+            let tilt = 0.45 * (eps[1].abs() + eps[2].abs()) * HOUR / ARCSEC;
+            println!("{name}: error {err:.1?}″, limit {lim:.1?}″, allowance {tilt:.1}″");
+            for a in 0..2 {
+                assert!(
+                    (err[a] - lim[a]).abs() < 0.03 * lim[a].abs() + 0.3,
+                    "{name} angle {a}: {:.2}″ against the limit {:.2}″",
+                    err[a],
+                    lim[a]
+                );
+            }
+            assert!(
+                (err[2] - lim[2]).abs() < 0.05 * lim[2].abs() + tilt,
+                "{name} yaw: {:.1}″ against the limit {:.1}″ (+ up to {tilt:.1}″)",
+                err[2],
+                lim[2]
+            );
+        }
+    }
 }

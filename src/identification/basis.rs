@@ -7,10 +7,11 @@
 use crate::earth::{one_minus_cos, one_minus_cos_minus_half_sq, x_minus_sin, Earth, OMEGA_IE};
 use nalgebra::{Matrix3, Vector3};
 
+use super::fusion::ShapePrior;
 use super::FirstVector;
 
 /// Largest number of parameters per axis.
-pub const MAX_PARAMS: usize = 5;
+pub const MAX_PARAMS: usize = 7;
 
 /// Which b0 integral an axis measures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -36,17 +37,17 @@ pub enum Model {
     TrigVelocity {
         /// Normalising time T_n, s.
         tn: f64,
-        /// 1σ of the first column's relative length about 1 (the fusion's prior, §6.5): what the
-        /// sensor's bias specification can change it by ([`super::fusion::first_length_sigma`]).
-        first_length_sigma: f64,
+        /// The fusion's priors on the first column's length and the apparent latitude (§6.5): what
+        /// the sensor's bias specification can change them by.
+        prior: ShapePrior,
     },
     /// P^{b0} = x1(1 − cos ωt − (ωt)²/2) + x2(ωt − sin ωt) + x3(ωt)²/2 + x4 ωt + x5 (eq. 16): the position
     /// domain, where a bounded sway displacement weighs against a lever growing as t³.
     TrigPosition {
         /// Normalising time T_n, s.
         tn: f64,
-        /// 1σ of the first column's relative length about 1, as for [`Model::TrigVelocity`].
-        first_length_sigma: f64,
+        /// The fusion's priors, as for [`Model::TrigVelocity`].
+        prior: ShapePrior,
     },
 }
 
@@ -69,7 +70,15 @@ impl Model {
         match self {
             Model::PolyVelocity { .. } => 3,
             Model::TrigVelocity { .. } => 4,
+            Model::TrigPosition { .. } => 7,
+        }
+    }
+
+    /// The leading parameters that are not rate columns: the Earth terms and the offsets.
+    pub fn trend_params(&self) -> usize {
+        match self {
             Model::TrigPosition { .. } => 5,
+            _ => self.n(),
         }
     }
 
@@ -81,16 +90,11 @@ impl Model {
         }
     }
 
-    /// The fusion's prior 1σ on the first column's relative length; `None` for the truncated power basis.
-    pub fn first_length_sigma(&self) -> Option<f64> {
+    /// The fusion's priors; `None` for the truncated power basis.
+    pub fn shape_prior(&self) -> Option<ShapePrior> {
         match *self {
             Model::PolyVelocity { .. } => None,
-            Model::TrigVelocity {
-                first_length_sigma, ..
-            }
-            | Model::TrigPosition {
-                first_length_sigma, ..
-            } => Some(first_length_sigma),
+            Model::TrigVelocity { prior, .. } | Model::TrigPosition { prior, .. } => Some(prior),
         }
     }
 
@@ -107,9 +111,16 @@ impl Model {
     pub fn p0_sigma(&self, earth: &Earth) -> [f64; MAX_PARAMS] {
         let big = 100.0 * self.scale(earth);
         match *self {
-            Model::PolyVelocity { .. } => [big, big, big, 0.0, 0.0],
-            Model::TrigVelocity { .. } => [big, big, big, 10.0, 0.0],
-            Model::TrigPosition { tn, .. } => [big, big, big, 10.0 * tn, 10.0],
+            Model::PolyVelocity { .. } => [big, big, big, 0.0, 0.0, 0.0, 0.0],
+            Model::TrigVelocity { .. } => [big, big, big, 10.0, 0.0, 0.0, 0.0],
+            Model::TrigPosition { tn, prior } => {
+                // The rate columns' coefficients are η·(C a_j)_i with |(C a_j)_i| ≤ |a_j|: their prior
+                // is the rate's (one per axis, the sizes the bias specification allows).
+                let r = self.rate_coefficients(earth).map_or([0.0; 2], |a| {
+                    [a.column(0).norm(), a.column(1).norm()].map(|v| prior.rate * v)
+                });
+                [big, big, big, 10.0 * tn, 10.0, r[0], r[1]]
+            }
         }
     }
 
@@ -117,6 +128,34 @@ impl Model {
     /// columns (g cL/ω^d)·s1 e_x, (g cL/ω^d)·s2 e_y, (g/ω^d)·s3 [cL, 0, sL] in i0, with d = 1 (velocity) or
     /// 2 (position) and s_j the column normalisation. `None` for the truncated power basis.
     pub fn rotation_coefficients(&self, earth: &Earth) -> Option<Matrix3<f64>> {
+        let (sl, cl) = (earth.sin_lat(), earth.cos_lat());
+        self.coefficients(earth, cl, [cl, 0.0, sl])
+    }
+
+    /// ∂A/∂L of [`Model::rotation_coefficients`]: how A changes with the latitude of gravity against
+    /// the axis it turns about (the fusion's apparent-latitude offset, §6.5).
+    pub fn latitude_coefficients(&self, earth: &Earth) -> Option<Matrix3<f64>> {
+        let (sl, cl) = (earth.sin_lat(), earth.cos_lat());
+        self.coefficients(earth, -sl, [-sl, 0.0, cl])
+    }
+
+    /// For the position model, the i0 vectors whose rows are the rate columns' coefficients per unit
+    /// rate offset η = δω/ω_ie (x6, x7 of axis i = η·(C_{i0}^{b0} A_η)_i): (g cL/ω²)·r_j(ω T_n) times
+    /// e_x and e_y (§6.5, "The rate"). `None` for the models without rate columns.
+    pub fn rate_coefficients(&self, earth: &Earth) -> Option<nalgebra::Matrix3x2<f64>> {
+        let Model::TrigPosition { tn, .. } = *self else {
+            return None;
+        };
+        let k = earth.g * earth.cos_lat() / (OMEGA_IE * OMEGA_IE);
+        let rn = rate_position(OMEGA_IE * tn);
+        Some(nalgebra::Matrix3x2::from_columns(&[
+            Vector3::x() * (k * rn[0]),
+            Vector3::y() * (k * rn[1]),
+        ]))
+    }
+
+    /// A with cos L replaced by `cl` in the first two columns and [cL, 0, sL] by `up` in the third.
+    fn coefficients(&self, earth: &Earth, cl: f64, up: [f64; 3]) -> Option<Matrix3<f64>> {
         let (k, s) = match *self {
             Model::PolyVelocity { .. } => return None,
             Model::TrigVelocity { tn, .. } => (earth.g / OMEGA_IE, trig_velocity(OMEGA_IE * tn)),
@@ -125,11 +164,10 @@ impl Model {
                 (earth.g / (OMEGA_IE * OMEGA_IE), [s[0], s[1], s[2]])
             }
         };
-        let (sl, cl) = (earth.sin_lat(), earth.cos_lat());
         Some(Matrix3::from_columns(&[
             Vector3::x() * (k * cl * s[0]),
             Vector3::y() * (k * cl * s[1]),
-            Vector3::new(cl, 0.0, sl) * (k * s[2]),
+            Vector3::from(up) * (k * s[2]),
         ]))
     }
 
@@ -138,15 +176,25 @@ impl Model {
         match *self {
             Model::PolyVelocity { tn } => {
                 let tau = t / tn;
-                [tau, tau * tau, tau * tau * tau, 0.0, 0.0]
+                [tau, tau * tau, tau * tau * tau, 0.0, 0.0, 0.0, 0.0]
             }
             Model::TrigVelocity { tn, .. } => {
                 let (g, s) = (trig_velocity(OMEGA_IE * t), trig_velocity(OMEGA_IE * tn));
-                [g[0] / s[0], g[1] / s[1], g[2] / s[2], 1.0, 0.0]
+                [g[0] / s[0], g[1] / s[1], g[2] / s[2], 1.0, 0.0, 0.0, 0.0]
             }
             Model::TrigPosition { tn, .. } => {
-                let (g, s) = (trig_position(OMEGA_IE * t), trig_position(OMEGA_IE * tn));
-                [g[0] / s[0], g[1] / s[1], g[2] / s[2], g[3] / s[3], 1.0]
+                let (x, xn) = (OMEGA_IE * t, OMEGA_IE * tn);
+                let (g, s) = (trig_position(x), trig_position(xn));
+                let (r, rn) = (rate_position(x), rate_position(xn));
+                [
+                    g[0] / s[0],
+                    g[1] / s[1],
+                    g[2] / s[2],
+                    g[3] / s[3],
+                    1.0,
+                    r[0] / rn[0],
+                    r[1] / rn[1],
+                ]
             }
         }
     }
@@ -158,12 +206,22 @@ impl Model {
             Model::PolyVelocity { .. } => self.regressor(t),
             Model::TrigVelocity { tn, .. } => {
                 let (g, s) = (trig_velocity(OMEGA_IE * t), trig_velocity(OMEGA_IE * tn));
-                [g[0] / s[0], g[1] / s[1], g[2] / s[2], 0.0, 0.0]
+                [g[0] / s[0], g[1] / s[1], g[2] / s[2], 0.0, 0.0, 0.0, 0.0]
             }
             Model::TrigPosition { tn, .. } => {
                 // V̂ = dP̂/dt; d/dx of the position columns are the velocity columns (sin x − x, 1 − cos x, x).
-                let (g, s) = (trig_velocity(OMEGA_IE * t), trig_position(OMEGA_IE * tn));
-                [g[0] / s[0], g[1] / s[1], g[2] / s[2], 0.0, 0.0]
+                let (x, xn) = (OMEGA_IE * t, OMEGA_IE * tn);
+                let (g, s) = (trig_velocity(x), trig_position(xn));
+                let (r, rn) = (rate_velocity(x), rate_position(xn));
+                [
+                    g[0] / s[0],
+                    g[1] / s[1],
+                    g[2] / s[2],
+                    0.0,
+                    0.0,
+                    r[0] / rn[0],
+                    r[1] / rn[1],
+                ]
             }
         }
     }
@@ -171,8 +229,10 @@ impl Model {
     /// Weights of the t → 0 direction of V̂ (eq. 18): the column that multiplies t to first order.
     fn initial_weights(&self) -> [f64; MAX_PARAMS] {
         match self {
-            Model::PolyVelocity { .. } => [1.0, 0.0, 0.0, 0.0, 0.0],
-            Model::TrigVelocity { .. } | Model::TrigPosition { .. } => [0.0, 0.0, 1.0, 0.0, 0.0],
+            Model::PolyVelocity { .. } => [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            Model::TrigVelocity { .. } | Model::TrigPosition { .. } => {
+                [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
+            }
         }
     }
 
@@ -181,15 +241,33 @@ impl Model {
         match *self {
             Model::PolyVelocity { tn } => {
                 let tau = t / tn;
-                [1.0, 2.0 * tau, 3.0 * tau * tau, 0.0, 0.0]
+                [1.0, 2.0 * tau, 3.0 * tau * tau, 0.0, 0.0, 0.0, 0.0]
             }
             Model::TrigVelocity { tn, .. } => {
                 let (x, s) = (OMEGA_IE * t, trig_velocity(OMEGA_IE * tn));
-                [(x.cos() - 1.0) / s[0], x.sin() / s[1], 1.0 / s[2], 0.0, 0.0]
+                [
+                    (x.cos() - 1.0) / s[0],
+                    x.sin() / s[1],
+                    1.0 / s[2],
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                ]
             }
             Model::TrigPosition { tn, .. } => {
-                let (x, s) = (OMEGA_IE * t, trig_position(OMEGA_IE * tn));
-                [(x.cos() - 1.0) / s[0], x.sin() / s[1], 1.0 / s[2], 0.0, 0.0]
+                let (x, xn) = (OMEGA_IE * t, OMEGA_IE * tn);
+                let s = trig_position(xn);
+                let (r, rn) = (rate_force(x), rate_position(xn));
+                [
+                    (x.cos() - 1.0) / s[0],
+                    x.sin() / s[1],
+                    1.0 / s[2],
+                    0.0,
+                    0.0,
+                    r[0] / rn[0],
+                    r[1] / rn[1],
+                ]
             }
         }
     }
@@ -226,10 +304,107 @@ fn trig_position(x: f64) -> [f64; 4] {
     ]
 }
 
+/// Σ_{m ≥ m0} c(m)·x^{2m + odd}, the series of the rate columns below |x| = 1 (fourteen terms: the
+/// last is below 1e-20 of the first there).
+fn series(x: f64, m0: u32, odd: bool, c: impl Fn(f64) -> f64) -> f64 {
+    let x2 = x * x;
+    let mut power = x2.powi(m0 as i32) * if odd { x } else { 1.0 };
+    let mut factorial: f64 = (1..=(2 * m0 + u32::from(odd))).map(f64::from).product();
+    let mut sum = 0.0;
+    for m in m0..m0 + 14 {
+        let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
+        sum += sign * c(f64::from(m)) * power / factorial;
+        let k = f64::from(2 * m + u32::from(odd));
+        power *= x2;
+        factorial *= (k + 1.0) * (k + 2.0);
+    }
+    sum
+}
+
+/// The rate columns of eq. (16), what a rate off by η = δω/ω adds to the first two columns beyond their
+/// lengths (x c′ − 2c less 2c1, resp. c2): r1 = x sin x + x² + 4 cos x − 4 ≈ x⁶/360 and
+/// r2 = 3 sin x − 2x − x cos x ≈ −x⁵/60 (series below |x| = 1, where the closed forms cancel).
+fn rate_position(x: f64) -> [f64; 2] {
+    if x.abs() < 1.0 {
+        [
+            series(x, 3, false, |m| 4.0 - 2.0 * m),
+            series(x, 2, true, |m| 2.0 - 2.0 * m),
+        ]
+    } else {
+        let (s, c) = x.sin_cos();
+        [x * s + x * x + 4.0 * c - 4.0, 3.0 * s - 2.0 * x - x * c]
+    }
+}
+
+/// d/dx of [`rate_position`]: r1′ = x cos x − 3 sin x + 2x ≈ x⁵/60, r2′ = 2 cos x − 2 + x sin x ≈ −x⁴/12.
+fn rate_velocity(x: f64) -> [f64; 2] {
+    if x.abs() < 1.0 {
+        [
+            series(x, 2, true, |m| 2.0 * m - 2.0),
+            series(x, 2, false, |m| 2.0 - 2.0 * m),
+        ]
+    } else {
+        let (s, c) = x.sin_cos();
+        [x * c - 3.0 * s + 2.0 * x, 2.0 * c - 2.0 + x * s]
+    }
+}
+
+/// d²/dx² of [`rate_position`]: r1″ = 2 − 2 cos x − x sin x ≈ x⁴/12, r2″ = x cos x − sin x ≈ −x³/3.
+fn rate_force(x: f64) -> [f64; 2] {
+    if x.abs() < 1.0 {
+        [
+            series(x, 2, false, |m| 2.0 * m - 2.0),
+            series(x, 1, true, |m| 2.0 * m),
+        ]
+    } else {
+        let (s, c) = x.sin_cos();
+        [2.0 - 2.0 * c - x * s, x * c - s]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::earth::DEG;
+
+    const HELD: ShapePrior = ShapePrior {
+        first_length: 0.0,
+        latitude: 0.0,
+        rate: 0.0,
+    };
+
+    /// The rate columns' series and closed forms agree where they meet, and the series is what
+    /// the closed form gives well above the cancellation.
+    #[test]
+    fn rate_columns_series_match_closed_forms() {
+        let closed = |x: f64| {
+            let (s, c) = x.sin_cos();
+            [
+                [x * s + x * x + 4.0 * c - 4.0, 3.0 * s - 2.0 * x - x * c],
+                [x * c - 3.0 * s + 2.0 * x, 2.0 * c - 2.0 + x * s],
+                [2.0 - 2.0 * c - x * s, x * c - s],
+            ]
+        };
+        for x in [0.3, 0.7, 0.999_999, 1.0] {
+            let want = closed(x);
+            for (got, want) in [rate_position(x), rate_velocity(x), rate_force(x)]
+                .iter()
+                .zip(want)
+            {
+                for j in 0..2 {
+                    assert!(
+                        (got[j] - want[j]).abs() < 1e-9 * want[j].abs(),
+                        "x = {x}: {got:?} against {want:?}"
+                    );
+                }
+            }
+        }
+        // Leading terms where the closed forms cancel.
+        let x = 1e-3_f64;
+        let r = rate_position(x);
+        assert!((r[0] / (x.powi(6) / 360.0) - 1.0).abs() < 1e-5);
+        assert!((r[1] / (-x.powi(5) / 60.0) - 1.0).abs() < 1e-5);
+    }
 
     /// The exact models reproduce V^{i0} and P^{i0} of a static site with parameters from C_{i0}^{b0} = I.
     #[test]
@@ -238,17 +413,11 @@ mod tests {
         let tn = 600.0;
         for (model, domain_value) in [
             (
-                Model::TrigVelocity {
-                    tn,
-                    first_length_sigma: 0.0,
-                },
+                Model::TrigVelocity { tn, prior: HELD },
                 Box::new(|t: f64| e.v_i0(t)) as Box<dyn Fn(f64) -> Vector3<f64>>,
             ),
             (
-                Model::TrigPosition {
-                    tn,
-                    first_length_sigma: 0.0,
-                },
+                Model::TrigPosition { tn, prior: HELD },
                 Box::new(|t: f64| e.p_i0(t)),
             ),
         ] {

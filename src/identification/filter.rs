@@ -77,6 +77,10 @@ pub struct SwayLines {
     pub window_s: f64,
     /// s, the last identification window (the buffer's length).
     pub max_window_s: f64,
+    /// The leading parameters that span the trend the lines are fitted against within a window (the
+    /// Earth terms and the offsets); later ones (the rate columns, held by their prior and nothing
+    /// within a window) are left out.
+    pub trend_params: usize,
 }
 
 /// The sway lines an axis filter carries, and the buffered updates until the last window.
@@ -94,6 +98,8 @@ struct Pending {
     /// End of the next window, s since t0.
     window_s: f64,
     max_window_s: f64,
+    /// [`SwayLines::trend_params`].
+    trend_params: usize,
     fresh: Box<AxisFilter>,
     updates: Vec<(f64, [f64; MAX_PARAMS], f64)>,
 }
@@ -278,6 +284,7 @@ impl AxisFilter {
                 ls.pending = Some(Pending {
                     window_s: l.window_s,
                     max_window_s: l.max_window_s.max(l.window_s),
+                    trend_params: l.trend_params,
                     fresh,
                     updates: Vec::new(),
                 });
@@ -448,7 +455,8 @@ impl AxisFilter {
         let u = &pending.updates;
         let times: Vec<f64> = u.iter().map(|u| u.0).collect();
         let values: Vec<f64> = u.iter().map(|u| u.2).collect();
-        let trend = nalgebra::DMatrix::from_fn(u.len(), self.n, |k, c| u[k].1[c]);
+        let columns = pending.trend_params.min(self.n);
+        let trend = nalgebra::DMatrix::from_fn(u.len(), columns, |k, c| u[k].1[c]);
         // The sensor noise in the measurement: the velocity random walk and the tilt walk, once
         // (velocity) or twice (position) integrated.
         let (domain, qt, qv) = self
@@ -564,11 +572,11 @@ mod tests {
     use super::*;
 
     fn fit(law: NoiseLaw) -> AxisFilter {
-        let truth = [2.0, -3.0, 0.5, 0.0, 0.0];
+        let truth = [2.0, -3.0, 0.5, 0.0, 0.0, 0.0, 0.0];
         let mut f = AxisFilter::new(3, &[1e3; MAX_PARAMS], law);
         for k in 1..=2000 {
             let t = k as f64 / 2000.0;
-            let h = [t, t * t, t * t * t, 0.0, 0.0];
+            let h = [t, t * t, t * t * t, 0.0, 0.0, 0.0, 0.0];
             let z: f64 = (0..3).map(|j| h[j] * truth[j]).sum();
             f.update(t, &h, z);
         }
@@ -609,7 +617,7 @@ mod tests {
         );
         for k in 0..20000 {
             let noise = if k % 2 == 0 { 0.1 } else { -0.1 };
-            f.update(k as f64, &[1.0, 0.0, 0.0, 0.0, 0.0], 5.0 + noise);
+            f.update(k as f64, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], 5.0 + noise);
         }
         let s = f.snapshot();
         assert!((s.x[0] - 5.0).abs() < 1e-3);
@@ -624,7 +632,7 @@ mod tests {
             let mut f = AxisFilter::new(1, &[1e3; MAX_PARAMS], NoiseLaw::Fixed { r: 0.01 });
             for k in 0..5000 {
                 let noise = if k % 2 == 0 { amplitude } else { -amplitude };
-                f.update(k as f64, &[1.0, 0.0, 0.0, 0.0, 0.0], 5.0 + noise);
+                f.update(k as f64, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], 5.0 + noise);
             }
             let s = f.snapshot();
             s.nis_sum / s.updates as f64
@@ -647,7 +655,7 @@ mod tests {
             .with_disturbance(Domain::Velocity, &d, 1.0);
         for k in 1..=1000 {
             let t = k as f64 * 0.1;
-            f.update(t, &[t * t, 0.0, 0.0, 0.0, 0.0], 0.3 * t * t);
+            f.update(t, &[t * t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], 0.3 * t * t);
         }
         assert!((f.snapshot().x[0] - 0.3).abs() < 1e-9);
     }

@@ -21,10 +21,19 @@
 //! ([`first_length_sigma`]). That column is worth well under 1″ at 600 s, where the prior holds its
 //! length; after an hour the data determine the length to about 1e-3, and a length held at 1 was
 //! matched by turning the heading instead (−0.08″/s of yaw after 600 s, docs/alignment.md §13).
+//!
+//! The same drift tilts the apparent Earth-rate axis: gravity turns about ω_ie + ε, whose direction is
+//! off the polar axis by ε_⊥/ω_ie, and in the meridian plane that is a change of the angle between
+//! gravity and the axis, the apparent latitude (a north accelerometer bias changes it by ∇_N/g). A
+//! rotation holding the site's latitude cannot match both gravity's direction and the axis it turns
+//! about; the fit then tilts the axis towards the arc gravity has swept, and the heading follows the
+//! arc as it grows (≈ ε_U·t/2 after an hour). The latitude offset δL is therefore estimated too, with
+//! the prior the bias specification gives it ([`latitude_sigma`]); the heading is then taken from the
+//! fitted axis (`identification::reconstruct`), which does not move when the rate is off.
 
 use super::filter::AxisSnapshot;
 use crate::earth::OMEGA_IE;
-use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x2, Rotation3, SMatrix, SVector, Vector3};
 
 /// 1σ of the first column's relative length for a sensor whose biases have 1σ `gyro` (rad/s) and
 /// `accel` (m/s²) per axis, at specific force `g` (m/s²): sqrt((2ε/ω_ie)² + (∇/g)²), from
@@ -34,61 +43,136 @@ pub fn first_length_sigma(gyro: f64, accel: f64, g: f64) -> f64 {
     (2.0 * gyro / OMEGA_IE).hypot(accel / g)
 }
 
+/// 1σ of the apparent latitude's offset (rad) for a sensor whose biases have 1σ `gyro` (rad/s) and
+/// `accel` (m/s²) per axis, at specific force `g` (m/s²): sqrt((ε/ω_ie)² + (∇/g)²), from
+/// δL = ε_⊥/ω_ie + ∇_N/g with ε_⊥ the component of ε across the polar axis in the meridian plane and
+/// ∇_N the north accelerometer bias (one component each). Zero holds the latitude at the site's.
+pub fn latitude_sigma(gyro: f64, accel: f64, g: f64) -> f64 {
+    (gyro / OMEGA_IE).hypot(accel / g)
+}
+
 /// Gauss–Newton iterations; the start (TRIAD) is within arc-minutes, so two suffice and three are safe.
 const ITERATIONS: usize = 3;
 
-/// Refines C_{i0}^{b0} from `c_i0_to_b0` so that C·A·diag(λ1, λ2, λ3) best matches the three axes'
-/// first three parameters in their covariance metric, with λ1 = 1 ± `first_length_sigma` a priori
-/// (held at 1 when it is 0). Returns the rotation and the 3×3 covariance of the rotation error δ
-/// (rad², a small rotation in i0: C = Ĉ·(I + δ×)), or `None` if a matrix is singular.
+/// 1σ of the apparent Earth rate's relative offset η = δω/ω_ie for a sensor whose gyro biases have
+/// 1σ `gyro` (rad/s) per axis: ε/ω_ie, from δω = ε·ω̂_ie (one component of ε).
+pub fn rate_sigma(gyro: f64) -> f64 {
+    gyro / OMEGA_IE
+}
+
+/// The a-priori 1σ of the fusion's shape parameters, all from the bias specification.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ShapePrior {
+    /// Of the first column's relative length λ1 about 1 ([`first_length_sigma`]); 0 holds it at 1.
+    pub first_length: f64,
+    /// Of the apparent latitude's offset δL about 0, rad ([`latitude_sigma`]); 0 holds it at 0.
+    pub latitude: f64,
+    /// Of the apparent Earth rate's relative offset η about 0 ([`rate_sigma`]), the prior of the
+    /// axis filters' rate columns; 0 holds it at 0 (and the fusion leaves those columns out).
+    pub rate: f64,
+}
+
+/// Unknowns of the fit: the rotation δ (3), the column lengths λ1..λ3, the latitude offset δL and the
+/// rate offset η.
+const UNKNOWNS: usize = 8;
+
+/// Refines C_{i0}^{b0} from `c_i0_to_b0` so that C·(A + δL·A_L)·diag(λ1, λ2, λ3) best matches the
+/// three axes' first three parameters, and η·λ_j·C·A_η e_j their rate columns (`a_rate`, when the
+/// model has them and `prior.rate` > 0), in their covariance metric (A_L = ∂A/∂L, `a_lat`), with
+/// λ1 = 1 and δL = 0 a priori within `prior` (a zero σ holds its parameter; η's prior is already in
+/// the axes' rate columns). Returns the rotation, the 3×3 covariance of the rotation error δ (rad², a
+/// small rotation in i0: C = Ĉ·(I + δ×)) and the fitted shape (A + δL·A_L with its first column at
+/// the fitted length λ1), or `None` if a matrix is singular.
 pub fn fuse(
     axes: &[AxisSnapshot; 3],
     a: &Matrix3<f64>,
+    a_lat: &Matrix3<f64>,
+    a_rate: Option<&Matrix3x2<f64>>,
     c_i0_to_b0: &Matrix3<f64>,
-    first_length_sigma: f64,
-) -> Option<(Matrix3<f64>, Matrix3<f64>)> {
-    let weights: Vec<Matrix3<f64>> = axes
+    prior: ShapePrior,
+) -> Option<(Matrix3<f64>, Matrix3<f64>, Matrix3<f64>)> {
+    let a_rate = a_rate.filter(|_| prior.rate > 0.0);
+    // The axes' parameters the fit uses: the three rotation columns, then the two rate columns.
+    let used: &[usize] = if a_rate.is_some() {
+        &[0, 1, 2, 5, 6]
+    } else {
+        &[0, 1, 2]
+    };
+    let m = used.len();
+    let weights: Vec<DMatrix<f64>> = axes
         .iter()
-        .map(|s| Matrix3::from_fn(|r, c| s.p[r][c] * s.noise_var).try_inverse())
+        .map(|s| DMatrix::from_fn(m, m, |r, c| s.p[used[r]][used[c]] * s.noise_var).try_inverse())
         .collect::<Option<_>>()?;
     let mut c = *c_i0_to_b0;
     let mut lambda = [1.0, 1.0, 1.0];
-    let mut normal = SMatrix::<f64, 6, 6>::zeros();
+    let mut lat = 0.0;
+    let mut eta = 0.0;
+    let mut normal = SMatrix::<f64, UNKNOWNS, UNKNOWNS>::zeros();
     for _ in 0..ITERATIONS {
         normal = SMatrix::zeros();
-        let mut rhs = SVector::<f64, 6>::zeros();
+        let mut rhs = SVector::<f64, UNKNOWNS>::zeros();
         for (i, (s, w)) in axes.iter().zip(&weights).enumerate() {
             let row: Vector3<f64> = c.row(i).transpose();
-            let mut jac = SMatrix::<f64, 3, 6>::zeros();
-            let mut residual = Vector3::zeros();
+            let mut jac = DMatrix::<f64>::zeros(m, UNKNOWNS);
+            let mut residual = DVector::<f64>::zeros(m);
             for j in 0..3 {
-                let aj: Vector3<f64> = a.column(j) * lambda[j];
+                let shape: Vector3<f64> = a.column(j) + a_lat.column(j) * lat;
+                let aj = shape * lambda[j];
                 residual[j] = s.x[j] - row.dot(&aj);
-                // ∂(C(I + δ×)a_j)_i/∂δ = (a_j × c_i)ᵀ; ∂/∂λ_j = (C a_j)_i / λ_j.
-                jac.fixed_view_mut::<1, 3>(j, 0)
+                // ∂(C(I + δ×)a_j)_i/∂δ = (a_j × c_i)ᵀ; ∂/∂λ_j = (C shape_j)_i; ∂/∂δL = λ_j (C A_L e_j)_i.
+                jac.view_mut((j, 0), (1, 3))
                     .copy_from(&aj.cross(&row).transpose());
-                jac[(j, 3 + j)] = row.dot(&a.column(j));
+                jac[(j, 3 + j)] = row.dot(&shape);
+                jac[(j, 6)] = lambda[j] * row.dot(&a_lat.column(j));
             }
-            normal += jac.transpose() * w * jac;
-            rhs += jac.transpose() * w * residual;
+            if let Some(ar) = a_rate {
+                // Rate column k (of the first two columns): x = η λ_k (C A_η e_k)_i.
+                for k in 0..2 {
+                    let rk: Vector3<f64> = ar.column(k).into_owned();
+                    residual[3 + k] = s.x[5 + k] - eta * lambda[k] * row.dot(&rk);
+                    jac.view_mut((3 + k, 0), (1, 3))
+                        .copy_from(&(rk * (eta * lambda[k])).cross(&row).transpose());
+                    jac[(3 + k, 3 + k)] = eta * row.dot(&rk);
+                    jac[(3 + k, 7)] = lambda[k] * row.dot(&rk);
+                }
+            }
+            let jw = jac.transpose() * w;
+            normal += &jw * &jac;
+            rhs += &jw * &residual;
         }
-        // The prior λ1 = 1 ± first_length_sigma; a zero σ holds λ1 (its row and column decoupled).
-        if first_length_sigma > 0.0 {
-            let prior = first_length_sigma.powi(-2);
-            normal[(3, 3)] += prior;
-            rhs[3] += prior * (1.0 - lambda[0]);
-        } else {
-            normal.row_mut(3).fill(0.0);
-            normal.column_mut(3).fill(0.0);
-            normal[(3, 3)] = 1.0;
-            rhs[3] = 0.0;
+        // The priors λ1 = 1 ± σ and δL = 0 ± σ; a zero σ holds the parameter (row and column
+        // decoupled), and so does the absence of rate columns for η.
+        let held_rate = if a_rate.is_some() { None } else { Some(0.0) };
+        for (k, sigma, value, nominal) in [
+            (3, Some(prior.first_length), lambda[0], 1.0),
+            (6, Some(prior.latitude), lat, 0.0),
+            (7, held_rate, eta, 0.0),
+        ] {
+            match sigma {
+                Some(sigma) if sigma > 0.0 => {
+                    let information = sigma.powi(-2);
+                    normal[(k, k)] += information;
+                    rhs[k] += information * (nominal - value);
+                }
+                Some(_) => {
+                    normal.row_mut(k).fill(0.0);
+                    normal.column_mut(k).fill(0.0);
+                    normal[(k, k)] = 1.0;
+                    rhs[k] = 0.0;
+                }
+                None => {}
+            }
         }
         let step = normal.try_inverse()? * rhs;
         c *= Rotation3::from_scaled_axis(step.fixed_rows::<3>(0).into_owned()).into_inner();
         for (l, d) in lambda.iter_mut().zip(step.fixed_rows::<3>(3).iter()) {
             *l += d;
         }
+        lat += step[6];
+        eta += step[7];
     }
     let cov = normal.try_inverse()?;
-    Some((c, cov.fixed_view::<3, 3>(0, 0).into_owned()))
+    let mut shape = a + a_lat * lat;
+    shape.column_mut(0).scale_mut(lambda[0]);
+    Some((c, cov.fixed_view::<3, 3>(0, 0).into_owned(), shape))
 }

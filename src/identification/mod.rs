@@ -41,6 +41,10 @@ pub struct Fused {
     pub c_i0_to_b0: Matrix3<f64>,
     /// Covariance of its error δ (rad², a small rotation in i0).
     pub cov: Matrix3<f64>,
+    /// The fitted i0 coefficient vectors: A + δL·∂A/∂L (the basis's A at the apparent latitude) with
+    /// the first column at its fitted length λ1 and the other two at 1 (their lengths are refitted
+    /// where the axes' residual is judged).
+    pub coefficients: Matrix3<f64>,
 }
 
 /// Fuses the snapshots, starting from the TRIAD solution at `t`; `None` for the truncated power basis or
@@ -57,9 +61,21 @@ pub fn fuse_axes(
     let pairs = model.pairs(earth, t, first);
     let obs = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].dot_x(w));
     let start = triad(&pairs.r1, &pairs.r2, &obs(&pairs.w1), &obs(&pairs.w2))?;
-    let (c_i0_to_b0, cov) =
-        fusion::fuse(axes, &a, &start.transpose(), model.first_length_sigma()?)?;
-    Some(Fused { c_i0_to_b0, cov })
+    let a_lat = model.latitude_coefficients(earth)?;
+    let a_rate = model.rate_coefficients(earth);
+    let (c_i0_to_b0, cov, coefficients) = fusion::fuse(
+        axes,
+        &a,
+        &a_lat,
+        a_rate.as_ref(),
+        &start.transpose(),
+        model.shape_prior()?,
+    )?;
+    Some(Fused {
+        c_i0_to_b0,
+        cov,
+        coefficients,
+    })
 }
 
 /// C_{b0}^{i0} from three axis snapshots, with 1σ uncertainties [pitch-like, roll-like, yaw-like] (rad).
@@ -79,16 +95,23 @@ pub fn reconstruct(
     let pairs = model.pairs(earth, t2, first);
     let obs = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].dot_x(w));
     let o1 = obs(&pairs.w1);
-    if let Some(Fused { c_i0_to_b0, cov }) = fused {
-        let east = Vector3::y();
-        let c = triad(&pairs.r1, &east, &o1, &(c_i0_to_b0 * east))?;
-        // δ is a rotation in i0; project on the body's t0 right and forward axes and on up at t0.
-        let up0 = earth.f_i0(0.0).normalize();
+    if let Some(Fused {
+        c_i0_to_b0, cov, ..
+    }) = fused
+    {
+        // The second pair is the polar axis: the axis gravity is seen to turn about in b0 (§6.5). It
+        // does not move with the Earth's rotation, so a rate off by the gyro bias does not turn it.
+        let polar = Vector3::z();
+        let c = triad(&pairs.r1, &polar, &o1, &(c_i0_to_b0 * polar))?;
+        // δ is a rotation in i0; it turns the axis's horizontal part (length cos L) about up at t2 by
+        // −δ·x(t2)/cos L, with x(t2) the equatorial axis under the site at t2.
+        let (sx, cx) = (crate::earth::OMEGA_IE * t2).sin_cos();
+        let across = Vector3::new(cx, sx, 0.0) / earth.cos_lat();
         let along = |d: Vector3<f64>| (d.transpose() * cov * d)[0].max(0.0).sqrt();
         let sigma = Vector3::new(
             along(c.column(0).into_owned()),
             along(c.column(1).into_owned()),
-            along(up0),
+            along(across),
         );
         return Some((c, sigma));
     }

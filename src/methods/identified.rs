@@ -123,7 +123,7 @@ impl Solver for Identified {
             let innovations = fit_factor(axes);
             // The heading also answers to the fusion's own misfit (the three axes against one rotation).
             let fusion = match &self.fused {
-                Some(f) if c.fused => fusion_variance_factor(&c.model, &self.earth, axes, f)?,
+                Some(f) if c.fused => fusion_variance_factor(axes, f)?,
                 _ => 1.0,
             };
             let factor = Vector3::new(innovations, innovations, innovations.max(fusion));
@@ -191,15 +191,10 @@ pub fn scaled_by_fit(
 /// of freedom (9 values, 3 + 2 fitted: 4). Its covariance is that of a least-squares fit, which scales
 /// with this factor when the axes disagree with one rotation more than their covariances allow.
 /// `None` when a covariance is singular (the fusion would have failed too).
-pub fn fusion_variance_factor(
-    model: &Model,
-    earth: &Earth,
-    axes: &[AxisSnapshot; 3],
-    fused: &Fused,
-) -> Option<f64> {
+pub fn fusion_variance_factor(axes: &[AxisSnapshot; 3], fused: &Fused) -> Option<f64> {
     /// Degrees of freedom: 3 parameters per axis, less the rotation and the two free lengths.
     const DOF: f64 = 4.0;
-    let a = model.rotation_coefficients(earth)?;
+    let a = fused.coefficients;
     let mut normal = Matrix2::zeros();
     let mut rhs = Vector2::zeros();
     let mut parts = Vec::with_capacity(3);

@@ -6,7 +6,7 @@
 //! from the modelled specific force at the current time.
 
 use super::{Context, IdentificationConfig};
-use crate::identification::fusion::first_length_sigma;
+use crate::identification::fusion::{first_length_sigma, latitude_sigma, rate_sigma, ShapePrior};
 use crate::identification::{Disturbance, FirstVector, Model, NoiseLaw, SwayBand, SwayLines};
 
 /// Most measurement updates the sway window may hold: they are buffered until the lines are identified
@@ -54,16 +54,18 @@ impl Default for PkfConfig {
 impl PkfConfig {
     /// Model, law, disturbance states and reconstruction.
     pub fn identification(&self, ctx: &Context) -> IdentificationConfig {
+        let (gyro, accel, g) = (ctx.biases.gyro, ctx.biases.accel, ctx.earth.g);
+        let model = Model::TrigPosition {
+            tn: self.tn,
+            prior: ShapePrior {
+                first_length: first_length_sigma(gyro, accel, g),
+                latitude: latitude_sigma(gyro, accel, g),
+                rate: rate_sigma(gyro),
+            },
+        };
         IdentificationConfig {
             name: "pkf",
-            model: Model::TrigPosition {
-                tn: self.tn,
-                first_length_sigma: first_length_sigma(
-                    ctx.biases.gyro,
-                    ctx.biases.accel,
-                    ctx.earth.g,
-                ),
-            },
+            model,
             law: NoiseLaw::Fixed { r: self.r },
             first: FirstVector::Current,
             disturbance: Some(Disturbance {
@@ -74,6 +76,7 @@ impl PkfConfig {
                 lines: (self.sway_window_s > 0.0).then_some(SwayLines {
                     window_s: self.sway_window_s,
                     max_window_s: MAX_WINDOW_UPDATES * self.interval_s,
+                    trend_params: model.trend_params(),
                 }),
             }),
             interval_s: self.interval_s,
