@@ -566,7 +566,9 @@ mod tests {
             f.write_all(&block).unwrap();
             started += usize::from(f.write_back.since < before);
         }
-        assert!(started >= 2, "{started} write-backs started");
+        // The first starts at 32 MiB; a later one only if the one before has finished, which
+        // depends on the disk.
+        assert!(started >= 1, "{started} write-backs started");
         f.commit().unwrap();
         let back = fs::read(&dest).unwrap();
         assert_eq!(back.len(), 80 << 20);

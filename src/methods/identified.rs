@@ -52,6 +52,9 @@ pub struct Identified {
     axes: Option<[AxisSnapshot; 3]>,
     /// Their fusion, when the method fuses (recomputed with the snapshots, not per epoch).
     fused: Option<Fused>,
+    /// The fusion's variance factor for the heading's σ ([`fusion_variance_factor`]), with the
+    /// fusion: it depends on the snapshots only, not on the epoch.
+    fusion_factor: Option<f64>,
 }
 
 impl Identified {
@@ -71,6 +74,7 @@ impl Identified {
             epoch: None,
             axes: None,
             fused: None,
+            fusion_factor: None,
         }
     }
 }
@@ -87,6 +91,12 @@ impl Solver for Identified {
             if self.config.fused {
                 let c = &self.config;
                 self.fused = fuse_axes(&c.model, &self.earth, axes, epoch.t, c.first);
+                if c.disturbance.is_some() {
+                    self.fusion_factor = self
+                        .fused
+                        .as_ref()
+                        .and_then(|f| fusion_variance_factor(axes, f));
+                }
             }
         }
     }
@@ -123,7 +133,7 @@ impl Solver for Identified {
             let innovations = fit_factor(axes);
             // The heading also answers to the fusion's own misfit (the three axes against one rotation).
             let fusion = match &self.fused {
-                Some(f) if c.fused => fusion_variance_factor(axes, f)?,
+                Some(_) if c.fused => self.fusion_factor?,
                 _ => 1.0,
             };
             let factor = Vector3::new(innovations, innovations, innovations.max(fusion));
