@@ -22,7 +22,8 @@ It keeps going through what a real stream does:
 It exits 0 once N answers are accounted for (received + lost, over every stream), and on
 SIGINT/SIGTERM; 1 on a timeout (no sample for S seconds, or no service) or a layout mismatch.
 The last stderr line is ``received R lost L streams K``. ``--slow-ms`` sleeps that long per
-sample (a deliberately slow consumer, for the tests).
+sample as it takes it from the buffer (a deliberately slow reader, for the tests: a burst
+overflows its buffer whatever the machine's speed).
 
 Each sample is copied out of shared memory and released at once (``sample.delete()``); every
 wake-up takes all waiting samples first, then prints them, so the subscriber's buffer empties as
@@ -238,6 +239,9 @@ def main() -> int:
                 break
             batch.append(AttitudeSample.from_buffer_copy(sample.payload().contents))
             sample.delete()
+            if args.slow_ms > 0:
+                # A slow reader: it takes each sample that long, so a burst overflows its buffer.
+                time.sleep(args.slow_ms / 1e3)
         for a in batch:
             if seen.accounted() >= args.count:
                 break
@@ -252,8 +256,6 @@ def main() -> int:
             seen.take(a)
             print(csv_row(a) if args.csv else text_line(a))
             last_sample_at = time.monotonic()
-            if args.slow_ms > 0:
-                time.sleep(args.slow_ms / 1e3)
         sys.stdout.flush()
         if not stopped and time.monotonic() - last_sample_at > args.timeout_s:
             print(
