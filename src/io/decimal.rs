@@ -1,6 +1,7 @@
 //! Floats as text, fast: the form of `format!("{v}")` (Rust's `Display` for `f64`: the shortest
 //! decimal that reads back to the same bits, never an exponent, no trailing `.0`), from the
-//! shortest digits that [`ryu`] finds two to three times faster than `Display`'s own algorithm.
+//! shortest digits that [`ryu`] finds two to three times faster than `Display`'s own algorithm
+//! (for the magnitudes ryu writes without an exponent; the rest goes to `Display`).
 //! The attitude CSV writes 13 floats per row for every IMU sample, so this is most of the offline
 //! tool's formatting time (BENCHMARKS.md).
 //!
@@ -14,97 +15,16 @@ use std::io::Write;
 
 /// Writes `v` to `w` as `write!(w, "{v}")` would (see the module's note on ties).
 pub fn write_f64<W: Write + ?Sized>(w: &mut W, v: f64) -> std::io::Result<()> {
-    if !v.is_finite() {
-        return write!(w, "{v}");
-    }
-    let mut digits = ryu::Buffer::new();
-    let text = digits.format_finite(v).as_bytes();
-    if !text.contains(&b'e') {
-        // ryu's plain form is Display's but for the `.0` of whole numbers.
-        return w.write_all(text.strip_suffix(b".0").unwrap_or(text));
-    }
-    let mut out = [0u8; 400];
-    let n = display_from_ryu(text, &mut out);
-    w.write_all(&out[..n])
-}
-
-/// Rewrites ryu's text of a finite float (`[-]d.ddd`, `[-]d.ddde[-]x` or `[-]de[-]x`) in
-/// `Display`'s form into `out`; returns the length. `out` holds the longest: 1 + 309 + 1 digits
-/// of `f64::MAX`, or `0.` and 323 zeros and 17 digits of the smallest subnormal.
-fn display_from_ryu(text: &[u8], out: &mut [u8; 400]) -> usize {
-    let (negative, text) = match text.split_first() {
-        Some((b'-', rest)) => (true, rest),
-        _ => (false, text),
-    };
-    let (mantissa, exponent) = match text.iter().position(|&c| c == b'e') {
-        Some(e) => (&text[..e], parse_exponent(&text[e + 1..])),
-        None => (text, 0),
-    };
-    // The digits and how many of them precede the decimal point (ryu writes at most 24 bytes).
-    let mut digits = [0u8; 32];
-    let mut count = 0;
-    let mut point = None;
-    for &c in mantissa {
-        if c == b'.' {
-            point = Some(count);
-        } else {
-            digits[count] = c;
-            count += 1;
+    if v.is_finite() {
+        let mut digits = ryu::Buffer::new();
+        let text = digits.format_finite(v).as_bytes();
+        // ryu's plain form (|v| from 1e-5 to 1e16) is Display's but for the `.0` of whole
+        // numbers; its exponent form is left to Display itself (rare in an attitude row).
+        if !text.contains(&b'e') {
+            return w.write_all(text.strip_suffix(b".0").unwrap_or(text));
         }
     }
-    let mut point = point.unwrap_or(count) as i32 + exponent;
-    // Strip the zeros ryu keeps ("1.0", "0.25", "100.0") down to the significant digits.
-    let mut start = 0;
-    while start + 1 < count && digits[start] == b'0' {
-        start += 1;
-        point -= 1;
-    }
-    while count > start + 1 && digits[count - 1] == b'0' {
-        count -= 1;
-    }
-    let digits = &digits[start..count];
-
-    let mut n = 0;
-    let mut put = |c: u8| {
-        out[n] = c;
-        n += 1;
-    };
-    if negative {
-        put(b'-');
-    }
-    if digits == b"0" {
-        put(b'0');
-    } else if point <= 0 {
-        put(b'0');
-        put(b'.');
-        for _ in 0..-point {
-            put(b'0');
-        }
-        digits.iter().for_each(|&d| put(d));
-    } else {
-        let point = point as usize;
-        for (k, &d) in digits.iter().enumerate() {
-            if k == point {
-                put(b'.');
-            }
-            put(d);
-        }
-        for _ in digits.len()..point {
-            put(b'0');
-        }
-    }
-    n
-}
-
-/// The decimal exponent after ryu's `e`.
-fn parse_exponent(text: &[u8]) -> i32 {
-    let (sign, text) = match text.split_first() {
-        Some((b'-', rest)) => (-1, rest),
-        _ => (1, text),
-    };
-    sign * text
-        .iter()
-        .fold(0i32, |acc, &c| acc * 10 + i32::from(c - b'0'))
+    write!(w, "{v}")
 }
 
 #[cfg(test)]
