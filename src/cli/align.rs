@@ -8,11 +8,13 @@ use sins_align::identification::{Domain, FirstVector};
 use sins_align::io::recording::ImuRecord;
 use sins_align::io::{refuse_same_file, AtomicFile};
 use sins_align::io::{AccelUnit, GyroUnit, ImuConvention, ImuFile, ImuFormat};
-use sins_align::io::{AttitudeWriter, ImuCsvReader};
+use sins_align::io::{AttitudeWriter, ImuCsvChunks};
 use sins_align::lifecycle::AlignState;
 use sins_align::ranges::{HEIGHT_M, LATITUDE_DEG, RATE_HZ, TIME_S, TN_S};
 use sins_align::session::Session;
 use sins_align::{Estimate, MethodConfig};
+use std::fs::File;
+use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
@@ -116,10 +118,10 @@ struct FileSite {
 type Records = Box<dyn Iterator<Item = anyhow::Result<ImuRecord>>>;
 
 /// An opened input: records streamed one by one (a recording, a PSINS file), or a CSV file read
-/// whole, to be parsed on several threads, with the convention its columns are logged in.
+/// in chunks, to be parsed on several threads, in the convention its columns are logged in.
 enum Input {
     Records(Records),
-    Csv(Vec<u8>, ImuConvention),
+    Csv(ImuCsvChunks<BufReader<File>>),
 }
 
 /// The records of the input in its format (`--format`, else detected), converted at the reader
@@ -140,16 +142,17 @@ fn open_input(a: &Args) -> anyhow::Result<(Input, FileSite)> {
         ),
     };
     if format == ImuFormat::Csv {
-        let text = std::fs::read(path).with_context(|| format!("reading {name}"))?;
-        let m = ImuCsvReader::in_memory(&text)
+        let file = File::open(path).with_context(|| format!("opening {name}"))?;
+        let csv = ImuCsvChunks::new(BufReader::new(file))
             .with_context(|| format!("reading {name}"))?
-            .metadata();
+            .with_convention(convention);
+        let m = csv.metadata();
         let site = FileSite {
             latitude_deg: m.latitude_deg,
             height_m: m.height_m,
             rate_hz: m.rate_hz,
         };
-        return Ok((Input::Csv(text, convention), site));
+        return Ok((Input::Csv(csv), site));
     }
     let how = format.describe(detected);
     let file = ImuFile::open(path, Some(format), convention)
@@ -377,12 +380,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 })?;
             }
         }
-        Input::Csv(text, convention) => {
+        Input::Csv(csv) => {
             // The header is written; the staged pipeline appends the rows, formatted apart.
             let rows = writer.take().map(AttitudeWriter::finish).transpose()?;
-            let csv = ImuCsvReader::in_memory(&text)
-                .with_context(|| format!("reading {}", a.input.display()))?
-                .with_convention(convention);
             staged::run(csv, &a.input, threads, &mut alignment, rows, a.nav_frame)?;
         }
     }
@@ -448,25 +448,27 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `align` on a CSV file with several threads: the file is cut at line boundaries into chunks,
-/// and each thread takes whatever is most urgent next:
+/// `align` on a CSV file with several threads: the file is read in chunks of whole lines, and
+/// each thread takes whatever is most urgent next:
 ///
 /// 1. the alignment of the next parsed chunk, in file order (the interval rule, the input
 ///    policy, the method, the lifecycle: [`Alignment::record`], sequential by nature, so one
 ///    thread at a time);
 /// 2. formatting the attitude rows of an aligned chunk, then writing every formatted chunk
 ///    that is next in file order;
-/// 3. parsing the next chunk, at most a window of chunks ahead of the alignment (bounded
-///    memory).
+/// 3. reading the next chunk (in file order, one thread at a time) and parsing it, at most a
+///    window of chunks ahead of the alignment.
 ///
 /// So parsing, the alignment and formatting overlap, the chunks' parsing and formatting run on
-/// every thread, and the records, the rows and their order are those of one thread.
+/// every thread, and the records, the rows and their order are those of one thread. Memory is
+/// bounded whatever the file's length: the window's chunks, their buffers reused.
 mod staged {
     use super::{Alignment, Line};
     use anyhow::Context;
     use sins_align::frames::NavFrame;
-    use sins_align::io::{AtomicFile, AttitudeWriter, ImuCsvText};
-    use std::io::Write;
+    use sins_align::io::{AtomicFile, AttitudeWriter, CsvRows, ImuCsvChunks};
+    use std::collections::BTreeMap;
+    use std::io::{BufRead, Write};
     use std::path::Path;
     use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
 
@@ -479,34 +481,39 @@ mod staged {
     const AHEAD_PER_THREAD: usize = 4;
 
     /// A task a thread took.
-    enum Task<R> {
-        Parse(usize),
-        Align(usize, R),
+    enum Task {
+        Parse,
+        Align(usize, CsvRows),
         Format(usize, Vec<Line>),
     }
 
     /// What the threads share, under one lock (taken once per chunk-sized task).
-    struct Board<R> {
-        chunks: usize,
+    struct Board {
+        /// Chunks in the file, known once the reader has reached its end.
+        chunks: Option<usize>,
         ahead: usize,
-        next_parse: usize,
+        /// Parse tasks taken.
+        parsing: usize,
         /// Parsed chunks waiting for the alignment, by index.
-        parsed: Vec<Option<R>>,
+        parsed: BTreeMap<usize, CsvRows>,
         next_align: usize,
         aligning: bool,
         to_format: Vec<(usize, Vec<Line>)>,
-        /// Formatted rows waiting to be written in order, by index.
-        formatted: Vec<Option<Vec<u8>>>,
+        /// Formatted rows waiting to be written in order, by index (text from `from` on).
+        formatted: BTreeMap<usize, (Vec<u8>, usize)>,
         next_write: usize,
+        /// Buffers of chunks parsed and of rows written, for the next ones.
+        spare_chunks: Vec<Vec<u8>>,
+        spare_rows: Vec<Vec<u8>>,
         /// The first failure; every thread stops.
         failed: Option<anyhow::Error>,
     }
 
-    impl<R> Board<R> {
+    impl Board {
         /// The most urgent task, `None` when there is nothing to do now.
-        fn take(&mut self) -> Option<Task<R>> {
-            if !self.aligning && self.next_align < self.chunks {
-                if let Some(rows) = self.parsed[self.next_align].take() {
+        fn take(&mut self) -> Option<Task> {
+            if !self.aligning {
+                if let Some(rows) = self.parsed.remove(&self.next_align) {
                     self.aligning = true;
                     return Some(Task::Align(self.next_align, rows));
                 }
@@ -514,16 +521,16 @@ mod staged {
             if let Some((k, lines)) = self.to_format.pop() {
                 return Some(Task::Format(k, lines));
             }
-            if self.next_parse < self.chunks && self.next_parse < self.next_align + self.ahead {
-                self.next_parse += 1;
-                return Some(Task::Parse(self.next_parse - 1));
+            if self.chunks.is_none() && self.parsing < self.next_align + self.ahead {
+                self.parsing += 1;
+                return Some(Task::Parse);
             }
             None
         }
 
         /// Every chunk aligned and written, or a failure.
         fn done(&self) -> bool {
-            self.failed.is_some() || self.next_write == self.chunks
+            self.failed.is_some() || self.chunks == Some(self.next_write)
         }
     }
 
@@ -534,8 +541,8 @@ mod staged {
     /// Runs `alignment` over the records of the CSV file `csv` (read from `path`) on `threads`
     /// threads, appending the attitude rows (formatted exactly as [`AttitudeWriter`] does in
     /// `frame`) to `rows`, whose header is written.
-    pub(super) fn run(
-        csv: ImuCsvText<'_>,
+    pub(super) fn run<R: BufRead + Send>(
+        csv: ImuCsvChunks<R>,
         path: &Path,
         threads: usize,
         alignment: &mut Alignment,
@@ -543,10 +550,11 @@ mod staged {
         frame: NavFrame,
     ) -> anyhow::Result<()> {
         let name = path.display();
-        let chunks = csv.chunks((csv.body_bytes() / CHUNK_BYTES).max(threads));
-        let mut intervals = csv.intervals();
+        let (parser, mut intervals) = (csv.parser(), csv.intervals());
         let wanted = rows.is_some();
         let header = AttitudeWriter::in_frame(Vec::new(), frame)?.finish()?.len();
+        // The reader and the number of chunks it has read.
+        let reader = Mutex::new((csv, 0));
         // The sequential part: records of a parsed chunk, in order, then the method on each.
         let align = Mutex::new(|parsed, lines: &mut Vec<Line>| -> anyhow::Result<()> {
             let mut records = Vec::new();
@@ -561,15 +569,17 @@ mod staged {
         });
         let output = Mutex::new(rows);
         let board = Mutex::new(Board {
-            chunks: chunks.len(),
+            chunks: None,
             ahead: AHEAD_PER_THREAD * threads,
-            next_parse: 0,
-            parsed: (0..chunks.len()).map(|_| None).collect(),
+            parsing: 0,
+            parsed: BTreeMap::new(),
             next_align: 0,
             aligning: false,
             to_format: Vec::new(),
-            formatted: (0..chunks.len()).map(|_| None).collect(),
+            formatted: BTreeMap::new(),
             next_write: 0,
+            spare_chunks: Vec::new(),
+            spare_rows: Vec::new(),
             failed: None,
         });
         let wake = Condvar::new();
@@ -587,10 +597,30 @@ mod staged {
                 }
             };
             let result = match task {
-                Task::Parse(k) => {
-                    let parsed = chunks[k].parse();
-                    lock(&board).parsed[k] = Some(parsed);
-                    Ok(())
+                Task::Parse => {
+                    let mut chunk = lock(&board).spare_chunks.pop().unwrap_or_default();
+                    let read = {
+                        let mut r = lock(&reader);
+                        let (csv, count) = &mut *r;
+                        let k = *count;
+                        let more = csv.next_chunk(&mut chunk, CHUNK_BYTES);
+                        *count += usize::from(matches!(more, Ok(true)));
+                        more.map(|more| (k, more))
+                    };
+                    match read {
+                        Ok((k, true)) => {
+                            let parsed = parser.parse(&chunk);
+                            let mut b = lock(&board);
+                            b.parsed.insert(k, parsed);
+                            b.spare_chunks.push(chunk);
+                            Ok(())
+                        }
+                        Ok((k, false)) => {
+                            lock(&board).chunks = Some(k);
+                            Ok(())
+                        }
+                        Err(e) => Err(anyhow::Error::new(e).context(format!("reading {name}"))),
+                    }
                 }
                 Task::Align(k, parsed) => {
                     let mut lines = Vec::new();
@@ -601,15 +631,18 @@ mod staged {
                     if wanted {
                         b.to_format.push((k, lines));
                     } else {
-                        b.formatted[k] = Some(Vec::new());
+                        b.formatted.insert(k, (Vec::new(), 0));
                     }
                     drop(b);
                     result.and_then(|()| write_ready(&board, &output))
                 }
-                Task::Format(k, lines) => format(&lines, header, frame).and_then(|text| {
-                    lock(&board).formatted[k] = Some(text);
-                    write_ready(&board, &output)
-                }),
+                Task::Format(k, lines) => {
+                    let text = lock(&board).spare_rows.pop().unwrap_or_default();
+                    format(text, &lines, frame).and_then(|text| {
+                        lock(&board).formatted.insert(k, (text, header));
+                        write_ready(&board, &output)
+                    })
+                }
             };
             let mut b = lock(&board);
             if let Err(e) = result {
@@ -633,30 +666,28 @@ mod staged {
             .with_context(|| format!("reading {name}"))
     }
 
-    /// The rows' text, as [`AttitudeWriter`] writes them in `frame` after its header of
-    /// `header` bytes.
-    fn format(lines: &[Line], header: usize, frame: NavFrame) -> anyhow::Result<Vec<u8>> {
-        let mut w =
-            AttitudeWriter::in_frame(Vec::with_capacity(header + 160 * lines.len()), frame)?;
+    /// `lines` as [`AttitudeWriter`] writes them in `frame`, into `text` (cleared first, its
+    /// capacity reused), after the writer's header.
+    fn format(mut text: Vec<u8>, lines: &[Line], frame: NavFrame) -> anyhow::Result<Vec<u8>> {
+        text.clear();
+        let mut w = AttitudeWriter::in_frame(text, frame)?;
         for line in lines {
             line.write(&mut w)?;
         }
-        let mut text = w.finish()?;
-        text.drain(..header);
-        Ok(text)
+        Ok(w.finish()?)
     }
 
     /// Writes every formatted chunk that is next in file order; one writer at a time.
-    fn write_ready<R>(
-        board: &Mutex<Board<R>>,
+    fn write_ready(
+        board: &Mutex<Board>,
         output: &Mutex<Option<&mut AtomicFile>>,
     ) -> anyhow::Result<()> {
         let mut out = lock(output);
         loop {
-            let text = {
+            let (text, from) = {
                 let mut b = lock(board);
                 let k = b.next_write;
-                match b.formatted.get_mut(k).and_then(Option::take) {
+                match b.formatted.remove(&k) {
                     Some(text) => {
                         b.next_write += 1;
                         text
@@ -665,8 +696,9 @@ mod staged {
                 }
             };
             if let Some(file) = out.as_mut() {
-                file.write_all(&text)?;
+                file.write_all(&text[from..])?;
             }
+            lock(board).spare_rows.push(text);
         }
     }
 }

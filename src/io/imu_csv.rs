@@ -23,7 +23,7 @@ use super::text::TextLines;
 use super::{FormatError, IoError};
 use crate::imu::{ImuSample, SampleKind};
 use crate::io::recording::ImuRecord;
-use std::io::{BufRead, Write};
+use std::io::{BufRead, Read, Write};
 
 const INCREMENT_COLUMNS: [&str; 7] = ["t", "dtx", "dty", "dtz", "dvx", "dvy", "dvz"];
 const RATE_COLUMNS: [&str; 7] = ["t", "gx", "gy", "gz", "ax", "ay", "az"];
@@ -138,13 +138,25 @@ impl Layout {
         // The wanted cells by column, without collecting the row (no allocation per line).
         let mut cells = [""; 7];
         let mut fields = 0;
-        for (j, field) in trimmed.split(',').enumerate() {
-            fields += 1;
+        let bytes = trimmed.as_bytes();
+        let mut start = 0;
+        loop {
+            // A plain scan: fields are short, and `,` is one byte, so every cut is a char
+            // boundary.
+            let end = bytes[start..]
+                .iter()
+                .position(|&b| b == b',')
+                .map_or(bytes.len(), |i| start + i);
             for (k, &i) in self.index.iter().enumerate() {
-                if i == j {
-                    cells[k] = field.trim();
+                if i == fields {
+                    cells[k] = trimmed[start..end].trim();
                 }
             }
+            fields += 1;
+            if end == bytes.len() {
+                break;
+            }
+            start = end + 1;
         }
         if fields != self.width {
             let msg = format!("expected {} fields, found {fields}", self.width);
@@ -331,14 +343,6 @@ impl<R: BufRead> ImuCsvReader<R> {
     }
 }
 
-impl<'a> ImuCsvReader<&'a [u8]> {
-    /// The whole file in memory, to be parsed on several threads ([`ImuCsvText`]): the same
-    /// records and the same first error as the streaming reader on the same bytes.
-    pub fn in_memory(text: &'a [u8]) -> Result<ImuCsvText<'a>, IoError> {
-        ImuCsvText::new(text)
-    }
-}
-
 impl<R: BufRead> Iterator for ImuCsvReader<R> {
     type Item = Result<ImuRecord, IoError>;
 
@@ -354,32 +358,34 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
     }
 }
 
-/// The IMU CSV held in memory, to be parsed on several threads: the same records and the same
-/// first error as [`ImuCsvReader`] on the same bytes.
+/// The IMU CSV read in chunks of whole lines, to be parsed on several threads: the same records
+/// and the same first error as [`ImuCsvReader`] on the same bytes.
 ///
-/// [`ImuCsvText::new`] reads the comments and the header, [`chunks`](ImuCsvText::chunks)
-/// splits the rest at line boundaries, [`CsvChunk::parse`] parses one chunk (on any thread),
-/// and [`ImuCsvText::intervals`] then turns the parsed chunks, taken in file order, into
-/// records ([`CsvRows::records`]): the interval rule depends on the previous row, so it runs
-/// after the parallel parse, sequentially (it is cheap).
-#[derive(Debug, Clone, Copy)]
-pub struct ImuCsvText<'a> {
-    body: &'a [u8],
+/// [`ImuCsvChunks::new`] reads the comments and the header, [`next_chunk`](ImuCsvChunks::next_chunk)
+/// reads the next run of whole lines into a buffer the caller owns (and reuses: a file of any
+/// length is read in bounded memory), [`CsvParser::parse`] parses one chunk (on any thread), and
+/// [`ImuCsvChunks::intervals`] then turns the parsed chunks, taken in file order, into records
+/// ([`CsvIntervals::records`]): the interval rule depends on the previous row, so it runs after
+/// the parallel parse, sequentially (it is cheap).
+#[derive(Debug)]
+pub struct ImuCsvChunks<R: BufRead> {
+    reader: R,
     /// Line number of the body's first line.
     first_line: usize,
     layout: Layout,
     metadata: CsvMetadata,
+    /// The start of a line that the last chunk read ended in the middle of.
+    carry: Vec<u8>,
 }
 
-/// A run of whole lines of an [`ImuCsvText`].
+/// Parses the lines of a chunk of an [`ImuCsvChunks`] file (its layout and convention).
 #[derive(Debug, Clone, Copy)]
-pub struct CsvChunk<'a> {
-    text: &'a [u8],
+pub struct CsvParser {
     layout: Layout,
 }
 
-/// The rows of one [`CsvChunk`], up to its first error; line numbers counted from the chunk's
-/// start until [`ImuCsvText::intervals`] places the chunk in the file.
+/// The rows of one chunk, up to its first error; line numbers counted from the chunk's start
+/// until [`CsvIntervals::records`] places the chunk in the file.
 #[derive(Debug)]
 pub struct CsvRows {
     rows: Vec<Row>,
@@ -389,7 +395,7 @@ pub struct CsvRows {
 }
 
 /// Places parsed chunks in the file, in order, and applies the interval rule
-/// ([`ImuCsvText::intervals`]).
+/// ([`ImuCsvChunks::intervals`]).
 #[derive(Debug, Clone)]
 pub struct CsvIntervals {
     intervals: Intervals,
@@ -398,23 +404,16 @@ pub struct CsvIntervals {
     failed: bool,
 }
 
-impl<'a> ImuCsvText<'a> {
-    /// Reads the comments and the header of `text`, the whole file.
-    pub fn new(text: &'a [u8]) -> Result<ImuCsvText<'a>, IoError> {
-        let (header_line, layout, metadata) = read_header(&mut TextLines::new(text))?;
-        // The body starts after the header's line end (TextLines counts a line per `\n`).
-        let mut start = 0;
-        for _ in 0..header_line {
-            start = match text[start..].iter().position(|&b| b == b'\n') {
-                Some(i) => start + i + 1,
-                None => text.len(),
-            };
-        }
-        Ok(ImuCsvText {
-            body: &text[start..],
+impl<R: BufRead> ImuCsvChunks<R> {
+    /// Reads the comments and the header from `reader`, which is left at the body's first line.
+    pub fn new(mut reader: R) -> Result<ImuCsvChunks<R>, IoError> {
+        let (header_line, layout, metadata) = read_header(&mut TextLines::new(&mut reader))?;
+        Ok(ImuCsvChunks {
+            reader,
             first_line: header_line + 1,
             layout,
             metadata,
+            carry: Vec::new(),
         })
     }
 
@@ -430,37 +429,11 @@ impl<'a> ImuCsvText<'a> {
         self
     }
 
-    /// Bytes after the header.
-    pub fn body_bytes(&self) -> usize {
-        self.body.len()
-    }
-
-    /// The rows after the header in `n` (at least 1) chunks of about equal size, each made of
-    /// whole lines, in file order.
-    pub fn chunks(&self, n: usize) -> Vec<CsvChunk<'a>> {
-        let n = n.max(1);
-        let body = self.body;
-        let mut chunks = Vec::with_capacity(n);
-        let mut start = 0;
-        for k in 1..=n {
-            let mut end = (body.len() * k / n).max(start);
-            if k < n {
-                end = match body[end..].iter().position(|&b| b == b'\n') {
-                    Some(i) => end + i + 1,
-                    None => body.len(),
-                };
-            } else {
-                end = body.len();
-            }
-            if end > start {
-                chunks.push(CsvChunk {
-                    text: &body[start..end],
-                    layout: self.layout,
-                });
-            }
-            start = end;
+    /// The parser of this file's chunks.
+    pub fn parser(&self) -> CsvParser {
+        CsvParser {
+            layout: self.layout,
         }
-        chunks
     }
 
     /// The interval rule over the chunks' rows, to be fed in file order.
@@ -471,20 +444,59 @@ impl<'a> ImuCsvText<'a> {
             failed: false,
         }
     }
+
+    /// Reads the next whole lines, about `bytes` of them (more if one line is longer), into
+    /// `chunk` (cleared first; its capacity is reused). `false` at the end of the file, with
+    /// `chunk` empty.
+    pub fn next_chunk(&mut self, chunk: &mut Vec<u8>, bytes: usize) -> Result<bool, IoError> {
+        chunk.clear();
+        chunk.append(&mut self.carry);
+        loop {
+            // Up to `bytes` in all; past it (one long line), another `bytes` at a time.
+            let wanted = match bytes.checked_sub(chunk.len()) {
+                Some(rest) if rest > 0 => rest,
+                _ => bytes.max(1),
+            };
+            let before = chunk.len();
+            let read = (&mut self.reader).take(wanted as u64).read_to_end(chunk)?;
+            if read == 0 {
+                // The end of the file: the last line needs no line end.
+                return Ok(!chunk.is_empty());
+            }
+            if chunk.len() >= bytes {
+                // Lines end at the last `\n`; what follows it starts the next chunk.
+                if let Some(end) = chunk[before..].iter().rposition(|&b| b == b'\n') {
+                    self.carry.extend_from_slice(&chunk[before + end + 1..]);
+                    chunk.truncate(before + end + 1);
+                    return Ok(true);
+                }
+            }
+        }
+    }
 }
 
-impl CsvChunk<'_> {
-    /// Parses the chunk's lines as [`ImuCsvReader`] does (line ends, UTF-8, blank lines and
-    /// comments, cells), up to the first error.
-    pub fn parse(&self) -> CsvRows {
-        let mut rows = Vec::with_capacity(self.text.len() / 64);
+impl CsvParser {
+    /// Parses `chunk`'s lines (from [`ImuCsvChunks::next_chunk`]) as [`ImuCsvReader`] does
+    /// (line ends, UTF-8, blank lines and comments, cells), up to the first error.
+    pub fn parse(&self, chunk: &[u8]) -> CsvRows {
+        let mut rows = Vec::with_capacity(chunk.len() / 64);
         let mut lines = 0;
         let mut error = None;
-        for bytes in self.text.split_inclusive(|&b| b == b'\n') {
+        // UTF-8 checked once for the chunk; line by line only to name a bad line.
+        let text = std::str::from_utf8(chunk).ok();
+        let mut at = 0;
+        for bytes in chunk.split_inclusive(|&b| b == b'\n') {
             lines += 1;
+            let start = at;
+            at += bytes.len();
             let bytes = bytes.strip_suffix(b"\n").unwrap_or(bytes);
             let bytes = bytes.strip_suffix(b"\r").unwrap_or(bytes);
-            let line = match std::str::from_utf8(bytes) {
+            let checked = match text {
+                // Cut at ASCII line ends, so at char boundaries.
+                Some(text) => Ok(&text[start..start + bytes.len()]),
+                None => std::str::from_utf8(bytes),
+            };
+            let line = match checked {
                 Ok(line) => line,
                 Err(e) => {
                     let msg = format!("not UTF-8 text (byte {})", e.valid_up_to() + 1);
@@ -736,7 +748,7 @@ mod tests {
         }
     }
 
-    /// Every record and the first error of the parallel path, for `n` chunks.
+    /// Every record and the first error of the parallel path, in chunks of about `n` bytes.
     fn read_in_chunks(bytes: &[u8], n: usize) -> Result<Vec<ImuRecord>, IoError> {
         read_in_chunks_as(bytes, n, ImuConvention::default())
     }
@@ -746,11 +758,12 @@ mod tests {
         n: usize,
         convention: ImuConvention,
     ) -> Result<Vec<ImuRecord>, IoError> {
-        let csv = ImuCsvText::new(bytes)?.with_convention(convention);
-        let mut intervals = csv.intervals();
+        let mut csv = ImuCsvChunks::new(bytes)?.with_convention(convention);
+        let (parser, mut intervals) = (csv.parser(), csv.intervals());
         let mut out = Vec::new();
-        for chunk in csv.chunks(n) {
-            intervals.records(chunk.parse(), &mut out)?;
+        let mut chunk = Vec::new();
+        while csv.next_chunk(&mut chunk, n)? {
+            intervals.records(parser.parse(&chunk), &mut out)?;
         }
         intervals.finish()?;
         Ok(out)
@@ -771,18 +784,26 @@ mod tests {
         for bytes in texts {
             let streamed: Result<Vec<ImuRecord>, IoError> =
                 ImuCsvReader::new(bytes).and_then(|r| r.collect());
-            for n in 1..=6 {
+            for n in [1, 2, 3, 5, 8, 13, 40, 1 << 20] {
                 let chunked = read_in_chunks(bytes, n);
                 let text = String::from_utf8_lossy(bytes);
                 match (&streamed, &chunked) {
                     // Debug text, so that NaN cells compare equal.
                     (Ok(a), Ok(b)) => {
-                        assert_eq!(format!("{a:?}"), format!("{b:?}"), "{text:?} in {n} chunks")
+                        assert_eq!(
+                            format!("{a:?}"),
+                            format!("{b:?}"),
+                            "{text:?} in chunks of {n} bytes"
+                        )
                     }
                     (Err(a), Err(b)) => {
-                        assert_eq!(a.to_string(), b.to_string(), "{text:?} in {n} chunks")
+                        assert_eq!(
+                            a.to_string(),
+                            b.to_string(),
+                            "{text:?} in chunks of {n} bytes"
+                        )
                     }
-                    _ => panic!("{text:?} in {n} chunks: {streamed:?} vs {chunked:?}"),
+                    _ => panic!("{text:?} in chunks of {n} bytes: {streamed:?} vs {chunked:?}"),
                 }
             }
         }
@@ -806,12 +827,12 @@ mod tests {
         assert_eq!(streamed[0].gyro, [2.0 * d, 1.0 * d, -3.0 * d]);
         assert_eq!(streamed[0].accel, [0.2 * g, 0.1 * g, -g]);
         assert!(streamed[2].gyro[1].is_nan());
-        for n in 1..=3 {
+        for n in [1, 7, 30, 1 << 20] {
             let chunked = read_in_chunks_as(text, n, convention).unwrap();
             assert_eq!(
                 format!("{streamed:?}"),
                 format!("{chunked:?}"),
-                "{n} chunks"
+                "chunks of {n} bytes"
             );
         }
     }

@@ -17,7 +17,9 @@ mod truth_csv;
 pub use atomic::{commit_together, refuse_same_file, AtomicFile, NewDir, OutputError};
 pub use attitude_csv::{read_attitude_csv, AttitudeRow, AttitudeWriter, NED_ATTITUDE_HEADER};
 pub use convention::{AccelUnit, GyroUnit, ImuConvention, UnknownUnit, STANDARD_GRAVITY};
-pub use imu_csv::{to_ns, write_imu_csv, CsvMetadata, ImuCsvReader, ImuCsvText};
+pub use imu_csv::{
+    to_ns, write_imu_csv, CsvMetadata, CsvParser, CsvRows, ImuCsvChunks, ImuCsvReader,
+};
 pub use imu_file::{ImuFile, ImuFileError, ImuFormat, ImuRecords, UnknownFormat, DETECT_BYTES};
 pub use psins::{PsinsImuHeader, PsinsImuReader, PsinsMatrixReader};
 pub use truth_csv::{read_truth_csv, write_truth_csv};
