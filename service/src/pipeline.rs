@@ -21,14 +21,15 @@
 //! - **by default, run to completion per sample**: the [`Inline`] inlet steps the three
 //!   method stages and the publish step for each message as it is accepted; a busy-polling
 //!   ingest (`--busy-poll`) answers without any futex wake-up;
-//! - **with `--parallel-axes`, run to completion per batch where that pays**: while a full
-//!   batch of axis work would not pay for a hand-off to the workers ([`FanOutCosts`], measured
-//!   as the run goes: cheap axes, or a crowded machine), the [`Batched`] inlet takes each
-//!   message straight on through every stage as by default, and times one epoch's axis work in
-//!   16. Once a full batch would pay, it collects what the ingest stage accepted in one wake-up
-//!   (everything waiting in `P/imu`, up to `queue_capacity` messages) and mechanises it; a
-//!   batch of one epoch (a paced stream) then goes on message by message, and a larger one is
-//!   spread over the axes: this thread identifies axis 0 while two workers, each
+//! - **with `--parallel-axes`, run to completion per batch where that pays**: while batches
+//!   do not pay for the workers ([`FanOutCosts`]: the whole pipeline's time per message,
+//!   straight on and in a batch, measured as the run goes; cheap axes, or a crowded machine
+//!   where the workers wait for a core, make batches dearer), the [`Batched`] inlet takes each
+//!   message straight on through every stage, by the default's own code, and times one in 16.
+//!   When batches pay, or a losing one is due to be tried again, it collects what the ingest
+//!   stage accepted in one wake-up (everything waiting in `P/imu`, up to `queue_capacity`
+//!   messages) and mechanises it; a batch of one epoch (a paced stream) then goes on message
+//!   by message, and a larger one is spread over the axes: this thread identifies axis 0 while two workers, each
 //!   lent one axis's [`AxisStage`] with the batch's epochs, identify axes 1 and 2, and hand the
 //!   stage and the snapshots back through lock-free bounded crossbeam channels (a waiting
 //!   thread spins briefly before it parks). One hand-off per batch, not per sample.
@@ -365,8 +366,11 @@ pub struct Inline<K> {
     load: Load,
     /// The stage (`alignment` or `publish`) that failed and its error; every later
     /// [`send`](Inlet::send) is [`Disconnected`].
-    failure: Option<(&'static str, anyhow::Error)>,
+    failure: Option<Failure>,
 }
+
+/// The stage (`alignment` or `publish`) that failed, and its error.
+type Failure = (&'static str, anyhow::Error);
 
 /// Mechanisation, inline axes and solve, composed.
 struct InlineStages {
@@ -375,19 +379,81 @@ struct InlineStages {
     solve: Solve,
 }
 
-impl<K: Sink> Inline<K> {
-    fn new(method: &Method, sink: K) -> anyhow::Result<Inline<K>> {
-        let stages = InlineStages {
+impl InlineStages {
+    fn new(method: &Method) -> anyhow::Result<InlineStages> {
+        Ok(InlineStages {
             mechanise: Mechanise::new(method)?,
             axes: InlineAxes::new(method)?,
             solve: Solve::new(method)?,
-        };
+        })
+    }
+
+    /// One message through every stage to `sink`, run to completion.
+    fn send<K: Sink>(&mut self, msg: Input, sink: &mut K, load: &Load) -> Result<(), Failure> {
+        let InlineStages {
+            mechanise,
+            axes,
+            solve,
+        } = self;
+        let mut sink_failed = false;
+        mechanise
+            .step(msg, &mut |m| {
+                axes.step(m, &mut |i| {
+                    solve.step(i, &mut |o| put(sink, load, o, &mut sink_failed))
+                })
+            })
+            .map_err(|e| failure(sink_failed, e))
+    }
+
+    /// One mechanised message through the inline axes and the solve to `sink`.
+    fn onward<K: Sink>(
+        &mut self,
+        msg: Msg<Mechanised>,
+        sink: &mut K,
+        load: &Load,
+    ) -> Result<(), Failure> {
+        let InlineStages { axes, solve, .. } = self;
+        let mut sink_failed = false;
+        axes.step(msg, &mut |i| {
+            solve.step(i, &mut |o| put(sink, load, o, &mut sink_failed))
+        })
+        .map_err(|e| failure(sink_failed, e))
+    }
+
+    /// One identified message through the solve to `sink`.
+    fn publish<K: Sink>(
+        &mut self,
+        msg: Msg<Identified>,
+        sink: &mut K,
+        load: &Load,
+    ) -> Result<(), Failure> {
+        let mut sink_failed = false;
+        self.solve
+            .step(msg, &mut |o| put(sink, load, o, &mut sink_failed))
+            .map_err(|e| failure(sink_failed, e))
+    }
+}
+
+/// Hands one output to the sink (a status with the pipeline's load); marks a sink failure.
+fn put<K: Sink>(sink: &mut K, load: &Load, o: Output, failed: &mut bool) -> anyhow::Result<()> {
+    if matches!(o, Msg::Status(_)) {
+        sink.load(load);
+    }
+    sink.put(o).inspect_err(|_| *failed = true)
+}
+
+fn failure(sink_failed: bool, e: anyhow::Error) -> Failure {
+    (if sink_failed { "publish" } else { "alignment" }, e)
+}
+
+impl<K: Sink> Inline<K> {
+    fn new(method: &Method, sink: K) -> anyhow::Result<Inline<K>> {
         let mut load = Load::default();
         for stage in &mut load.stages {
             stage.took(1, 1);
         }
         Ok(Inline {
-            stages: Box::new(stages),
+            stages: Box::new(InlineStages::new(method)?),
             sink,
             load,
             failure: None,
@@ -400,31 +466,12 @@ impl<K: Sink> Inlet for Inline<K> {
         if self.failure.is_some() {
             return Err(Disconnected);
         }
-        let InlineStages {
-            mechanise,
-            axes,
-            solve,
-        } = &mut *self.stages;
-        let (sink, load) = (&mut self.sink, &self.load);
-        let mut sink_failed = false;
-        let stepped = mechanise.step(msg, &mut |m| {
-            axes.step(m, &mut |i| {
-                solve.step(i, &mut |o| {
-                    if matches!(o, Msg::Status(_)) {
-                        sink.load(load);
-                    }
-                    sink.put(o).inspect_err(|_| sink_failed = true)
-                })
+        self.stages
+            .send(msg, &mut self.sink, &self.load)
+            .map_err(|failure| {
+                self.failure = Some(failure);
+                Disconnected
             })
-        });
-        match stepped {
-            Ok(()) => Ok(()),
-            Err(e) => {
-                let stage = if sink_failed { "publish" } else { "alignment" };
-                self.failure = Some((stage, e));
-                Err(Disconnected)
-            }
-        }
     }
 
     fn flush(&mut self) -> Result<(), Disconnected> {
@@ -435,27 +482,26 @@ impl<K: Sink> Inlet for Inline<K> {
     }
 }
 
-/// The `--parallel-axes` inlet: collects what the ingest stage accepted in one wake-up (at
-/// most `capacity` messages), then takes the batch through mechanisation, the axes (inline
-/// for one epoch, axes 1 and 2 on the workers for more), the solve and the sink, on the
-/// caller's thread.
+/// The `--parallel-axes` inlet. While batches do not pay for the workers ([`FanOutCosts`]),
+/// each message goes straight on through every stage, exactly as by default. Otherwise it
+/// collects what the ingest stage accepted in one wake-up (at most `capacity` messages) and
+/// takes the batch through mechanisation, the axes (axes 1 and 2 on the workers when the
+/// batch has more than one epoch), the solve and the sink, on the caller's thread.
 pub struct Batched<K> {
-    mechanise: Mechanise,
-    axes: BatchAxes,
-    solve: Solve,
+    stages: Box<InlineStages>,
+    workers: AxisWorkers,
+    costs: FanOutCosts,
     sink: K,
     capacity: usize,
     pending: Vec<Input>,
-    /// Whether messages are collected into `pending` (a full batch would pay for a hand-off,
-    /// as [`FanOutCosts`] judged at the last flush) or go straight on, one by one.
+    /// Whether messages are collected into `pending` (as [`FanOutCosts`] judged at the last
+    /// flush) or go straight on, one by one.
     collecting: bool,
-    /// One message's mechanised output, on its way straight on (reused).
-    mechanised: Vec<Msg<Mechanised>>,
-    /// The messages that went straight on since the last flush, and their axis work.
-    streamed: Streamed,
+    /// Messages that went straight on since the last flush.
+    streamed: usize,
     load: Load,
     /// As [`Inline::failure`].
-    failure: Option<(&'static str, anyhow::Error)>,
+    failure: Option<Failure>,
 }
 
 impl<K: Sink> Batched<K> {
@@ -466,43 +512,35 @@ impl<K: Sink> Batched<K> {
         sink: K,
     ) -> anyhow::Result<Batched<K>> {
         Ok(Batched {
-            mechanise: Mechanise::new(method)?,
-            axes: BatchAxes {
-                inline: InlineAxes::new(method)?,
-                workers,
-                costs: FanOutCosts::default(),
-            },
-            solve: Solve::new(method)?,
+            stages: Box::new(InlineStages::new(method)?),
+            workers,
+            costs: FanOutCosts::default(),
             sink,
             capacity,
             pending: Vec::with_capacity(capacity),
             collecting: false,
-            mechanised: Vec::with_capacity(2),
-            streamed: Streamed::default(),
+            streamed: 0,
             load: Load::default(),
             failure: None,
         })
     }
 
-    /// One message straight through every stage, as the default pipeline takes it.
-    fn straight_on(&mut self, msg: Input) -> Result<(), (&'static str, anyhow::Error)> {
-        self.streamed.messages += 1;
-        let mut mechanised = std::mem::take(&mut self.mechanised);
-        self.mechanise
-            .step(msg, &mut |m| {
-                mechanised.push(m);
-                Ok(())
-            })
-            .map_err(|e| ("alignment", e))?;
-        for m in mechanised.drain(..) {
-            self.onward(m)?;
+    /// One message straight through every stage, as the default pipeline takes it; one in
+    /// [`TIMED_EVERY`] timed for [`FanOutCosts`].
+    fn straight_on(&mut self, msg: Input) -> Result<(), Failure> {
+        self.streamed += 1;
+        let start = self.costs.time_this().then(std::time::Instant::now);
+        self.stages.send(msg, &mut self.sink, &self.load)?;
+        if let Some(start) = start {
+            self.costs.straight(start.elapsed());
         }
-        self.mechanised = mechanised;
         Ok(())
     }
 
-    /// The pending batch through every stage; the failing stage's name on error.
-    fn process(&mut self) -> Result<(), (&'static str, anyhow::Error)> {
+    /// The pending batch through every stage, timed for [`FanOutCosts`] when its epochs went
+    /// to the workers.
+    fn process(&mut self) -> Result<(), Failure> {
+        let start = std::time::Instant::now();
         // The pending vector is kept for the next batch (no allocation per batch).
         let mut batch = std::mem::take(&mut self.pending);
         let n = batch.len();
@@ -512,7 +550,8 @@ impl<K: Sink> Batched<K> {
         let alignment = |e| ("alignment", e);
         let mut mechanised = Vec::with_capacity(n);
         for msg in batch.drain(..) {
-            self.mechanise
+            self.stages
+                .mechanise
                 .step(msg, &mut |m| {
                     mechanised.push(m);
                     Ok(())
@@ -528,71 +567,21 @@ impl<K: Sink> Batched<K> {
         let [.., solve, publish] = &mut self.load.stages;
         solve.took(mechanised.len(), mechanised.len());
         publish.took(mechanised.len(), mechanised.len());
-        if !self.axes.costs.fan_out(epochs) {
-            // Each message straight on through the axes, the solve and the sink, as the
-            // default pipeline does: no batch of snapshots to build and walk again.
-            return self.stream(mechanised);
+        if epochs < 2 {
+            // Nothing to spread (a paced stream): on through the inline axes, as by default.
+            for msg in mechanised {
+                self.stages.onward(msg, &mut self.sink, &self.load)?;
+            }
+            return Ok(());
         }
-        let identified = self.axes.identify(mechanised).map_err(alignment)?;
+        let identified = self
+            .workers
+            .identify(&mut self.stages.axes, mechanised)
+            .map_err(alignment)?;
         for msg in identified {
-            self.publish(msg)?;
+            self.stages.publish(msg, &mut self.sink, &self.load)?;
         }
-        Ok(())
-    }
-
-    /// A batch that stays on this thread: every message on through the inline axes, the
-    /// solve and the sink, one after the other.
-    fn stream(
-        &mut self,
-        mechanised: Vec<Msg<Mechanised>>,
-    ) -> Result<(), (&'static str, anyhow::Error)> {
-        for msg in mechanised {
-            self.onward(msg)?;
-        }
-        Ok(())
-    }
-
-    /// One mechanised message through the inline axes (their work timed for
-    /// [`FanOutCosts`]), the solve and the sink.
-    fn onward(&mut self, msg: Msg<Mechanised>) -> Result<(), (&'static str, anyhow::Error)> {
-        let msg = match msg {
-            Msg::Sample(m) => {
-                // One epoch in TIMED_EVERY is timed: the clock reads cost more than a
-                // fraction of a µs of axis work.
-                let timed = m.epoch.is_some() && self.streamed.seen.is_multiple_of(TIMED_EVERY);
-                self.streamed.seen += usize::from(m.epoch.is_some());
-                let start = timed.then(std::time::Instant::now);
-                let identified = self.axes.inline.identify(m);
-                if let Some(start) = start {
-                    self.streamed.epochs += 1;
-                    self.streamed.work += start.elapsed();
-                }
-                Msg::Sample(identified)
-            }
-            Msg::Restart(cause) => {
-                self.axes.inline.restart().map_err(|e| ("alignment", e))?;
-                Msg::Restart(cause)
-            }
-            Msg::Status(counters) => Msg::Status(counters),
-        };
-        self.publish(msg)
-    }
-
-    /// One identified message through the solve to the sink.
-    fn publish(&mut self, msg: Msg<Identified>) -> Result<(), (&'static str, anyhow::Error)> {
-        let mut solved = None;
-        self.solve
-            .step(msg, &mut |o| {
-                solved = Some(o);
-                Ok(())
-            })
-            .map_err(|e| ("alignment", e))?;
-        if let Some(o) = solved {
-            if matches!(o, Msg::Status(_)) {
-                self.sink.load(&self.load);
-            }
-            self.sink.put(o).map_err(|e| ("publish", e))?;
-        }
+        self.costs.fanned(n, start.elapsed());
         Ok(())
     }
 }
@@ -609,7 +598,13 @@ impl<K: Sink> Inlet for Batched<K> {
             });
         }
         self.pending.push(msg);
-        if self.pending.len() >= self.capacity {
+        // A trial batch is small: enough to measure, little to lose.
+        let limit = if self.costs.pays() {
+            self.capacity
+        } else {
+            self.capacity.min(TRIAL_BATCH)
+        };
+        if self.pending.len() >= limit {
             self.flush()?;
         }
         Ok(())
@@ -626,33 +621,20 @@ impl<K: Sink> Inlet for Batched<K> {
             })?;
         }
         // What went straight on since the last flush (taken in one wake-up) counts as one
-        // inline batch; the next messages are collected only if a full batch of them would pay
-        // for the workers.
+        // inline batch.
         let streamed = std::mem::take(&mut self.streamed);
-        if streamed.messages > 0 {
+        if streamed > 0 {
             for stage in &mut self.load.stages {
-                stage.took(streamed.messages, streamed.messages);
+                stage.took(streamed, streamed);
             }
         }
-        self.axes.costs.inline(streamed.epochs, streamed.work);
-        self.collecting = self.axes.costs.fan_out(self.capacity);
+        self.costs.went_straight(streamed);
+        self.collecting = self.costs.collect();
         Ok(())
     }
 }
 
-/// What went straight on through [`Batched`] since its last flush.
-#[derive(Debug, Default)]
-struct Streamed {
-    /// Messages taken.
-    messages: usize,
-    /// Epochs identified.
-    seen: usize,
-    /// Epochs timed (one in [`TIMED_EVERY`]), and the time their axis work took.
-    epochs: usize,
-    work: std::time::Duration,
-}
-
-/// One epoch in this many that goes straight on through [`Batched`] has its axis work timed.
+/// One message in this many that goes straight on through [`Batched`] is timed.
 const TIMED_EVERY: usize = 16;
 
 /// One axis's identification lent to a worker with a batch of epochs, and what comes back.
@@ -692,114 +674,56 @@ impl AxisWorkers {
         };
         Ok(AxisWorkers { jobs, done })
     }
-}
 
-/// The axes stage of [`Batched`].
-struct BatchAxes {
-    /// The axes, identified here one after the other when a batch stays on this thread.
-    inline: InlineAxes,
-    workers: AxisWorkers,
-    costs: FanOutCosts,
-}
-
-/// What the axes of a batch cost inline and what a hand-off to the workers adds, measured on
-/// this machine as the run goes (smoothed over the last few batches): a batch goes to the
-/// workers only when the two thirds of its axis work that they take off this thread outweigh
-/// the hand-off (two wake-ups, more on a crowded machine). So a paced stream (one epoch per
-/// batch) and cheap axes stay inline, and a backlog is spread when that pays.
-#[derive(Debug, Clone, Copy, Default)]
-struct FanOutCosts {
-    /// Inline axis work per epoch, ns; 0 until measured.
-    inline_ns: f64,
-    /// Time a fan-out takes beyond a third of its inline work, ns; 0 until measured.
-    overhead_ns: f64,
-}
-
-/// Weight of the newest measurement in [`FanOutCosts`]' running means.
-const COST_WEIGHT: f64 = 0.125;
-
-impl FanOutCosts {
-    /// Whether `epochs` epochs should go to the workers.
-    fn fan_out(&self, epochs: usize) -> bool {
-        // Inline first, to know the axes' cost; then hand off when it pays (the first
-        // hand-off measures its overhead).
-        epochs > 1
-            && self.inline_ns > 0.0
-            && epochs as f64 * self.inline_ns * 2.0 / 3.0 > self.overhead_ns
-    }
-
-    fn mean(old: f64, new: f64) -> f64 {
-        if old == 0.0 {
-            new
-        } else {
-            old + COST_WEIGHT * (new - old)
-        }
-    }
-
-    fn inline(&mut self, epochs: usize, elapsed: std::time::Duration) {
-        if epochs > 0 {
-            let per_epoch = elapsed.as_nanos() as f64 / epochs as f64;
-            self.inline_ns = FanOutCosts::mean(self.inline_ns, per_epoch);
-            if epochs > 1 {
-                // Measurements age: a crowded moment does not keep the workers idle forever.
-                self.overhead_ns *= 1.0 - COST_WEIGHT;
-            }
-        }
-    }
-
-    fn fanned_out(&mut self, epochs: usize, elapsed: std::time::Duration) {
-        let beyond = elapsed.as_nanos() as f64 - epochs as f64 * self.inline_ns / 3.0;
-        self.overhead_ns = FanOutCosts::mean(self.overhead_ns, beyond.max(1.0));
-    }
-}
-
-impl BatchAxes {
-    /// One batch that [`FanOutCosts`] sends to the workers, in order; the samples between two
-    /// markers are identified together.
-    fn identify(&mut self, batch: Vec<Msg<Mechanised>>) -> anyhow::Result<Vec<Msg<Identified>>> {
+    /// One batch through `axes`, in order, axes 1 and 2 on the workers; the samples between
+    /// two markers are identified together.
+    fn identify(
+        &self,
+        axes: &mut InlineAxes,
+        batch: Vec<Msg<Mechanised>>,
+    ) -> anyhow::Result<Vec<Msg<Identified>>> {
         let mut out = Vec::with_capacity(batch.len());
         let mut run = Vec::with_capacity(batch.len());
         for msg in batch {
             match msg {
                 Msg::Sample(m) => run.push(m),
                 Msg::Restart(cause) => {
-                    self.run(&mut run, &mut out)?;
-                    self.inline.restart()?;
+                    self.run(axes, &mut run, &mut out)?;
+                    axes.restart()?;
                     out.push(Msg::Restart(cause));
                 }
                 Msg::Status(counters) => {
-                    self.run(&mut run, &mut out)?;
+                    self.run(axes, &mut run, &mut out)?;
                     out.push(Msg::Status(counters));
                 }
             }
         }
-        self.run(&mut run, &mut out)?;
+        self.run(axes, &mut run, &mut out)?;
         Ok(out)
     }
 
-    /// The samples of `run` (no marker between them), drained into `out`.
+    /// The samples of `run` (no marker between them), drained into `out`; a run of more than
+    /// one epoch is spread over the workers.
     fn run(
-        &mut self,
+        &self,
+        axes: &mut InlineAxes,
         run: &mut Vec<Mechanised>,
         out: &mut Vec<Msg<Identified>>,
     ) -> anyhow::Result<()> {
         let epochs: Vec<Epoch> = run.iter().filter_map(|m| m.epoch).collect();
-        let start = std::time::Instant::now();
-        let snapshots = match self.inline.axes.take() {
-            Some(axes) if self.costs.fan_out(epochs.len()) => {
-                let [mut a0, a1, a2] = axes;
-                let w = &self.workers;
-                w.jobs[0]
+        let snapshots = match axes.axes.take() {
+            Some(stages) if epochs.len() > 1 => {
+                let [mut a0, a1, a2] = stages;
+                self.jobs[0]
                     .send((a1, epochs.clone()))
                     .map_err(|_| Disconnected)?;
-                w.jobs[1]
+                self.jobs[1]
                     .send((a2, epochs.clone()))
                     .map_err(|_| Disconnected)?;
                 let s0: Vec<_> = epochs.iter().map(|e| a0.update(e)).collect();
-                let (a1, s1) = w.done[0].recv().map_err(|_| Disconnected)?;
-                let (a2, s2) = w.done[1].recv().map_err(|_| Disconnected)?;
-                self.inline.axes = Some([a0, a1, a2]);
-                self.costs.fanned_out(epochs.len(), start.elapsed());
+                let (a1, s1) = self.done[0].recv().map_err(|_| Disconnected)?;
+                let (a2, s2) = self.done[1].recv().map_err(|_| Disconnected)?;
+                axes.axes = Some([a0, a1, a2]);
                 (0..epochs.len())
                     .map(|k| lockstep([s0[k], s1[k], s2[k]]))
                     .collect()
@@ -809,8 +733,7 @@ impl BatchAxes {
                     .iter()
                     .map(|e| lockstep([a[0].update(e), a[1].update(e), a[2].update(e)]))
                     .collect();
-                self.inline.axes = Some(a);
-                self.costs.inline(epochs.len(), start.elapsed());
+                axes.axes = Some(a);
                 snaps
             }
             None => vec![None; epochs.len()],
@@ -824,6 +747,98 @@ impl BatchAxes {
             out.push(Msg::Sample(identified(m, axes)));
         }
         Ok(())
+    }
+}
+
+/// Whether batches pay for the workers, judged from what the whole pipeline takes per message
+/// on this machine as the run goes: straight on (one message in [`TIMED_EVERY`] timed) and
+/// in a batch spread over the workers (each such batch timed, mechanisation to sink). Cheap
+/// axes, or a crowded machine where the workers wait for a core, make the batch dearer; a
+/// batch that did not pay is tried again only after `gap` messages went straight on, the gap
+/// doubling after each loss (from [`MIN_TRIAL_GAP`] to [`MAX_TRIAL_GAP`]), so a losing trial
+/// costs a fraction of a percent, and a machine that frees up is noticed within the gap.
+#[derive(Debug, Clone, Copy)]
+struct FanOutCosts {
+    /// Straight-on time per message, ns (running mean); 0 until measured.
+    straight_ns: f64,
+    /// The last spread batch's time per message, ns; infinite until one was tried.
+    batched_ns: f64,
+    /// Messages seen straight on (for [`TIMED_EVERY`]).
+    seen: usize,
+    /// Straight-on messages still to go before the next trial.
+    until_trial: usize,
+    /// The gap after the next losing trial.
+    gap: usize,
+}
+
+impl Default for FanOutCosts {
+    fn default() -> Self {
+        FanOutCosts {
+            straight_ns: 0.0,
+            batched_ns: f64::INFINITY,
+            seen: 0,
+            until_trial: MIN_TRIAL_GAP,
+            gap: MIN_TRIAL_GAP,
+        }
+    }
+}
+
+/// Messages in a batch that tries whether batches pay: enough that the two hand-offs are
+/// spread over a few hundred µs of work.
+const TRIAL_BATCH: usize = 256;
+
+/// Weight of the newest measurement in [`FanOutCosts`]' running mean.
+const COST_WEIGHT: f64 = 0.125;
+/// Straight-on messages before the first trial of a batch, and after the first losing one:
+/// 16 384, 82 s of a paced 200 Hz stream, a few hundredths of a second of a backlog.
+const MIN_TRIAL_GAP: usize = 1 << 14;
+/// The longest gap: 262 144 messages, 22 min of a paced 200 Hz stream, about a second of a
+/// backlog.
+const MAX_TRIAL_GAP: usize = 1 << 18;
+
+impl FanOutCosts {
+    /// Whether the next straight-on message is to be timed.
+    fn time_this(&mut self) -> bool {
+        let timed = self.seen.is_multiple_of(TIMED_EVERY);
+        self.seen += 1;
+        timed
+    }
+
+    /// One straight-on message took `elapsed`.
+    fn straight(&mut self, elapsed: std::time::Duration) {
+        let ns = elapsed.as_nanos() as f64;
+        self.straight_ns = if self.straight_ns == 0.0 {
+            ns
+        } else {
+            self.straight_ns + COST_WEIGHT * (ns - self.straight_ns)
+        };
+    }
+
+    /// `messages` went straight on.
+    fn went_straight(&mut self, messages: usize) {
+        self.until_trial = self.until_trial.saturating_sub(messages);
+    }
+
+    /// A batch of `messages` spread over the workers took `elapsed`.
+    fn fanned(&mut self, messages: usize, elapsed: std::time::Duration) {
+        self.batched_ns = elapsed.as_nanos() as f64 / messages.max(1) as f64;
+        if self.pays() {
+            self.gap = MIN_TRIAL_GAP;
+        } else {
+            self.until_trial = self.gap;
+            self.gap = (self.gap * 2).min(MAX_TRIAL_GAP);
+        }
+    }
+
+    /// Whether the last spread batch took less per message than going straight on.
+    fn pays(&self) -> bool {
+        self.batched_ns < self.straight_ns
+    }
+
+    /// Whether to collect the next messages into a batch: the straight-on cost is known, and
+    /// the last batch paid, or the gap after a losing one has passed.
+    fn collect(&self) -> bool {
+        self.straight_ns > 0.0 && (self.pays() || self.until_trial == 0)
     }
 }
 
@@ -1306,8 +1321,8 @@ mod tests {
             let peaks = load.stages.map(|s| s.batch_peak);
             let ingest = peaks[0];
             // A paced stream (a flush per sample) is taken one sample at a time; a backlog of
-            // 100 per wake-up shows as such: 100 gone straight on (the first wake-up, before
-            // the axes' cost is known) or batches bounded by the capacity.
+            // 100 per wake-up shows as such: 100 gone straight on (batches are tried only after
+            // MIN_TRIAL_GAP messages) or batches bounded by the capacity.
             let want = if flush_every == 1 { 1 } else { 100 };
             assert_eq!(
                 ingest, want,
@@ -1358,21 +1373,12 @@ mod tests {
                 .unwrap();
         }
         let got = thread::scope(|scope| {
-            let mut axes = BatchAxes {
-                inline: InlineAxes::new(&m).unwrap(),
-                workers: AxisWorkers::spawn(scope).unwrap(),
-                // Costly axes and a free hand-off: every batch of more than one epoch goes to
-                // the workers.
-                costs: FanOutCosts {
-                    inline_ns: 1e12,
-                    overhead_ns: 0.0,
-                },
-            };
+            let workers = AxisWorkers::spawn(scope).unwrap();
+            let mut axes = InlineAxes::new(&m).unwrap();
             let mut got = Vec::new();
             for batch in mechanised.chunks(100) {
-                got.extend(axes.identify(batch.to_vec()).unwrap());
+                got.extend(workers.identify(&mut axes, batch.to_vec()).unwrap());
             }
-            assert!(axes.costs.fan_out(2), "the batches went to the workers");
             got
         });
         let (want, got) = (snapshots(&expected), snapshots(&got));
@@ -1382,16 +1388,43 @@ mod tests {
     }
 
     #[test]
-    fn a_batch_goes_to_the_workers_only_when_that_pays() {
+    fn batches_are_collected_only_while_they_pay() {
+        let us = std::time::Duration::from_micros;
         let mut costs = FanOutCosts::default();
-        assert!(!costs.fan_out(1000), "the inline cost is measured first");
-        costs.inline(100, std::time::Duration::from_micros(30));
-        assert!(costs.fan_out(1000), "then a hand-off is tried");
-        assert!(!costs.fan_out(1), "never for a single epoch");
-        costs.fanned_out(1000, std::time::Duration::from_micros(150));
-        // 0.3 µs per epoch inline, the hand-off 50 µs beyond a third of it.
-        assert!((costs.overhead_ns - 50_000.0).abs() < 1.0);
-        assert!(!costs.fan_out(200));
-        assert!(costs.fan_out(300));
+        assert!(!costs.collect(), "the straight-on cost is measured first");
+        assert!(
+            costs.time_this() && !costs.time_this(),
+            "one message in 16 is timed"
+        );
+        costs.straight(us(2));
+        assert!(!costs.collect());
+        costs.went_straight(MIN_TRIAL_GAP);
+        assert!(costs.collect(), "then a batch is tried");
+        // A batch at 1 µs per message pays: batches go on.
+        costs.fanned(1000, us(1000));
+        assert!(costs.collect());
+        // One at 3 µs per message loses: straight on for MIN_TRIAL_GAP messages.
+        costs.fanned(1000, us(3000));
+        assert!(!costs.collect());
+        costs.went_straight(MIN_TRIAL_GAP - 1);
+        assert!(!costs.collect());
+        costs.went_straight(1);
+        assert!(costs.collect(), "tried again after the gap");
+        // Each loss doubles the gap, up to MAX_TRIAL_GAP.
+        let mut gap = MIN_TRIAL_GAP;
+        for _ in 0..10 {
+            costs.fanned(1000, us(3000));
+            gap = (gap * 2).min(MAX_TRIAL_GAP);
+            costs.went_straight(gap - 1);
+            assert!(!costs.collect(), "gap {gap}");
+            costs.went_straight(1);
+            assert!(costs.collect(), "gap {gap}");
+        }
+        assert_eq!(gap, MAX_TRIAL_GAP);
+        // A win resets the gap.
+        costs.fanned(1000, us(1000));
+        costs.fanned(1000, us(3000));
+        costs.went_straight(MIN_TRIAL_GAP);
+        assert!(costs.collect());
     }
 }
