@@ -121,7 +121,7 @@ type Records = Box<dyn Iterator<Item = anyhow::Result<ImuRecord>>>;
 /// in chunks, to be parsed on several threads, in the convention its columns are logged in.
 enum Input {
     Records(Records),
-    Csv(ImuCsvChunks<BufReader<File>>),
+    Csv(Box<ImuCsvChunks<BufReader<File>>>),
 }
 
 /// The records of the input in its format (`--format`, else detected), converted at the reader
@@ -152,7 +152,7 @@ fn open_input(a: &Args) -> anyhow::Result<(Input, FileSite)> {
             height_m: m.height_m,
             rate_hz: m.rate_hz,
         };
-        return Ok((Input::Csv(csv), site));
+        return Ok((Input::Csv(Box::new(csv)), site));
     }
     let how = format.describe(detected);
     let file = ImuFile::open(path, Some(format), convention)
@@ -383,7 +383,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         Input::Csv(csv) => {
             // The header is written; the staged pipeline appends the rows, formatted apart.
             let rows = writer.take().map(AttitudeWriter::finish).transpose()?;
-            staged::run(csv, &a.input, threads, &mut alignment, rows, a.nav_frame)?;
+            staged::run(*csv, &a.input, threads, &mut alignment, rows, a.nav_frame)?;
         }
     }
     let mut session = alignment.session;
