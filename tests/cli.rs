@@ -150,6 +150,70 @@ fn align_rejects_a_malformed_row_naming_its_line() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A file of several 1 MiB chunks (read, parsed and formatted on every thread): the attitude
+/// CSV is byte-identical for any number of threads, and a bad row deep in the file is the same
+/// error, naming its line, with no output left behind.
+#[test]
+fn align_on_several_threads_is_bit_identical_and_names_a_late_bad_line() {
+    let dir = temp_dir("threads");
+    let st = sins_align()
+        .args([
+            "simulate",
+            "--scenario",
+            "sway",
+            "--duration",
+            "90",
+            "--rate",
+            "400",
+        ])
+        .arg("--out")
+        .arg(&dir)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let imu = dir.join("imu.csv");
+    let text = std::fs::read_to_string(&imu).unwrap();
+    assert!(
+        text.len() > 4 << 20,
+        "{} bytes: not several chunks",
+        text.len()
+    );
+    let run = |input: &std::path::Path, threads: &str, out: &std::path::Path| {
+        sins_align()
+            .args(["align", "--latitude", "34", "--threads", threads, "--input"])
+            .arg(input)
+            .arg("--output")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let one = dir.join("att1.csv");
+    assert!(run(&imu, "1", &one).status.success());
+    let rows = std::fs::read(&one).unwrap();
+    assert!(rows.len() > 2 << 20, "{} bytes of rows", rows.len());
+    for threads in ["2", "3"] {
+        let out = dir.join(format!("att{threads}.csv"));
+        assert!(run(&imu, threads, &out).status.success());
+        assert!(std::fs::read(&out).unwrap() == rows, "--threads {threads}");
+    }
+    // A bad cell three quarters of the way in.
+    let mut lines: Vec<&str> = text.lines().collect();
+    let k = lines.len() * 3 / 4;
+    let bad = lines[k].replacen(',', ",x", 1);
+    lines[k] = &bad;
+    let dirty = dir.join("dirty.csv");
+    std::fs::write(&dirty, lines.join("\n")).unwrap();
+    for threads in ["1", "2"] {
+        let out = dir.join(format!("dirty{threads}.csv"));
+        let o = run(&dirty, threads, &out);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(&format!("line {}, column", k + 1)), "{err}");
+        assert!(!out.exists(), "--threads {threads} left an output");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn unknown_names_are_clear_errors() {
     let out = sins_align()
