@@ -98,6 +98,36 @@ fn error_free_data_feed_no_noise_model() {
     }
 }
 
+/// z_k as [`synthetic`] with white differenced noise (`a` = 0) or AR(1) noise, fed to a filter that
+/// may choose any order up to 4: the order the data select.
+fn selected_order(a: f64, seed: u64) -> usize {
+    let mut f = ColouredFilter::new(3, &[1e6; MAX_PARAMS], 4);
+    let mut rng = Normal(seed);
+    let (mut n, mut u) = (0.0, 0.0);
+    for k in 0..=2_000 {
+        let t = k as f64;
+        let tau = t / 600.0;
+        let h = [tau, tau * tau, tau * tau * tau, 0.0, 0.0, 0.0, 0.0];
+        if k > 0 {
+            u = a * u + 1e-3 * rng.next();
+            n += u;
+        }
+        f.update(t, &h, 5500.0 * h[0] + 120.0 * h[1] - 3.0 * h[2] + n);
+    }
+    f.selected_order()
+}
+
+/// The order of the noise model is identified from the data (BIC): white differenced noise gets
+/// order 0 in most records, AR(1) noise order 1 or more in every record (20 records each; BIC's
+/// chance of a spurious order is a few per cent at 2 000 terms).
+#[test]
+fn the_data_select_the_noise_order() {
+    let white = (1..=20).filter(|&s| selected_order(0.0, s) == 0).count();
+    assert!(white >= 17, "order 0 in {white} of 20 white records");
+    let ar1 = (1..=20).filter(|&s| selected_order(0.6, s) >= 1).count();
+    assert_eq!(ar1, 20, "order ≥ 1 in {ar1} of 20 AR(1) records");
+}
+
 /// On a linear model with AR(1) differenced noise the filter recovers the model and the AR
 /// coefficient within a few of its own σ, and Λ near the innovation variance.
 #[test]
@@ -222,13 +252,15 @@ fn yaw_rms(runs: &[RunJudged], m: usize, ti: usize) -> f64 {
 }
 
 /// Like with like on `static`: with the same reconstruction (first vector at t2/2) the joint law
-/// and RLS reach the same yaw RMS within 5 % at 120, 300 and 600 s (50 runs: within 4 %,
-/// docs/akf.md), while the paper's reconstruction at t1 → 0 costs `akf` more than that at 600 s.
+/// and RLS reach the same yaw RMS within 5 % at 120, 300 and 600 s over 50 runs (within 3 %,
+/// docs/akf.md; twelve runs do not resolve 120 s: seeds 1–12 give 1.14 with the order selected
+/// from the data, while 200 runs give 0.995), while the paper's reconstruction at t1 → 0 costs
+/// `akf` more than that at 600 s.
 #[test]
 fn at_the_same_reconstruction_akf_and_rls_agree_on_static() {
     let times = [120.0, 300.0, 600.0];
     let specs = ["akf:first=half", "rls:first=half", "akf:first=initial"];
-    let runs = monte_carlo("static", 12, &specs, &times);
+    let runs = monte_carlo("static", 50, &specs, &times);
     for ti in 0..times.len() {
         let (akf, rls) = (yaw_rms(&runs, 0, ti), yaw_rms(&runs, 1, ti));
         assert!(
@@ -286,6 +318,27 @@ fn under_heavy_linear_sway_akf_removes_the_bias_of_rls() {
             assert_eq!(inside, runs.len(), "{} at {} s", specs[akf], times[ti]);
         }
     }
+}
+
+/// The linear sway leaves `akf`'s yaw at 600 s where still ground has it: on the same seeds (the
+/// same sensor noise) the mean over six runs of the yaw error on `sway-heavy` less that on `static`
+/// is within 15″. The previous default, a fixed AR(4), cannot whiten an axis's three sway lines and
+/// the tilt walk (seven poles) and left +51″ over 50 runs (docs/akf.md §6); the order selected from
+/// the data leaves −0.6″.
+#[test]
+fn heavy_linear_sway_leaves_no_yaw_bias_at_600_s() {
+    let times = [600.0];
+    let heavy = monte_carlo("sway-heavy", 6, &["akf"], &times);
+    let still = monte_carlo("static", 6, &["akf"], &times);
+    let shift = heavy
+        .iter()
+        .zip(&still)
+        .map(|(h, s)| {
+            h[0][0].expect("an estimate").error[2] - s[0][0].expect("an estimate").error[2]
+        })
+        .sum::<f64>()
+        / 6.0;
+    assert!(shift.abs() < 15.0 * ARCSEC, "yaw shift {}″", shift / ARCSEC);
 }
 
 /// `compare --methods` takes method variants, labels each row with its spec (and, with

@@ -32,7 +32,7 @@ use nalgebra::{linalg::Schur, Complex, SMatrix, SVector};
 type Complex64 = Complex<f64>;
 
 /// Highest order of the noise model.
-pub const MAX_AR_ORDER: usize = 4;
+pub const MAX_AR_ORDER: usize = 8;
 /// Multiples of ε·Σ Δz² below which a residual sum is rounding (the sums cancel to that level).
 const ROUNDING_EPS: f64 = 16.0;
 /// Iterations allowed to the Schur decomposition of the AR companion matrix (it converges in a few
@@ -51,7 +51,10 @@ type VecA = SVector<f64, MAX_AR_ORDER>;
 #[derive(Debug, Clone, PartialEq)]
 pub struct ColouredFilter {
     n: usize,
+    /// The largest order of the noise model (the order itself when not `selecting`).
     order: usize,
+    /// Whether the order is selected from the data (BIC over 0..=`order`) or fixed at `order`.
+    selecting: bool,
     /// Prior information 1/σ0² per parameter, used only while the data leave X undetermined.
     prior: [f64; MAX_PARAMS],
     /// The previous update's measurement and regressor (the differencing's reference).
@@ -79,8 +82,13 @@ pub struct ColouredFilter {
     early: (MatX, VecX, f64, u64),
     /// X̂ (first n).
     x: VecX,
-    /// â (first p).
+    /// â of the selected order (first `selected`).
     a: VecA,
+    /// The order selected at the latest update (0 until the AR fit starts).
+    selected: usize,
+    /// Each candidate order's latest â (index p: the first p entries), the warm start of its
+    /// next alternation.
+    a_by_order: [VecA; MAX_LAGS],
     /// Λ, the whitened residuals' variance, (unit of z)².
     lambda: f64,
     /// (Σ c_i c_j M_ij + prior)⁻¹ at â, relative to Λ.
@@ -107,6 +115,7 @@ impl ColouredFilter {
         ColouredFilter {
             n,
             order: order.min(MAX_AR_ORDER),
+            selecting: true,
             prior,
             prev: None,
             t_first: None,
@@ -121,8 +130,19 @@ impl ColouredFilter {
             early: (MatX::zeros(), VecX::zeros(), 0.0, 0),
             x: VecX::zeros(),
             a: VecA::zeros(),
+            selected: 0,
+            a_by_order: [VecA::zeros(); MAX_LAGS],
             lambda: 0.0,
             p,
+        }
+    }
+
+    /// As [`ColouredFilter::new`] with the noise model's order fixed at `order` instead of
+    /// selected from the data (the law before the selection, docs/akf.md §6).
+    pub fn with_fixed_order(n: usize, p0_sigma: &[f64; MAX_PARAMS], order: usize) -> Self {
+        ColouredFilter {
+            selecting: false,
+            ..Self::new(n, p0_sigma, order)
         }
     }
 
@@ -140,15 +160,14 @@ impl ColouredFilter {
         let dh: [f64; MAX_PARAMS] =
             std::array::from_fn(|c| if c < self.n { h[c] - h_prev[c] } else { 0.0 });
         let p = self.order;
+        // The lagged sums start once p earlier differences exist (zero lags in their place would
+        // take a sway's past for zero and spoil the first whitened terms).
         if self.filled == p {
             // Lag 0 is this difference, lag j the j-th before it.
-            let lag = |j: usize| if j == 0 { (dz, dh) } else { self.past[j - 1] };
-            let lags: [(f64, [f64; MAX_PARAMS]); MAX_LAGS] = std::array::from_fn(|j| {
-                if j <= p {
-                    lag(j)
-                } else {
-                    (0.0, [0.0; MAX_PARAMS])
-                }
+            let lags: [(f64, [f64; MAX_PARAMS]); MAX_LAGS] = std::array::from_fn(|j| match j {
+                0 => (dz, dh),
+                j if j <= p => self.past[j - 1],
+                _ => (0.0, [0.0; MAX_PARAMS]),
             });
             for i in 0..=p {
                 let hi = VecX::from(lags[i].1);
@@ -177,22 +196,23 @@ impl ColouredFilter {
         }
     }
 
-    /// c = [1, −a_1, …, −a_p].
-    fn c(&self) -> [f64; MAX_LAGS] {
+    /// c = [1, −a_1, …, −a_p] of an AR(`p`) model `a`.
+    fn c(a: &VecA, p: usize) -> [f64; MAX_LAGS] {
         std::array::from_fn(|j| match j {
             0 => 1.0,
-            j if j <= self.order => -self.a[j - 1],
+            j if j <= p => -a[j - 1],
             _ => 0.0,
         })
     }
 
-    /// X̂ and its relative covariance for the current â (generalised least squares); false if singular.
-    fn solve_x(&mut self) -> bool {
-        let (n, c) = (self.n, self.c());
+    /// X̂ and its relative covariance for the whitening filter `c` of order `p` (generalised least
+    /// squares); `None` if singular.
+    fn solve_x(&self, c: &[f64; MAX_LAGS], p: usize) -> Option<(VecX, MatX)> {
+        let n = self.n;
         let mut g = MatX::zeros();
         let mut r = VecX::zeros();
-        for i in 0..=self.order {
-            for j in 0..=self.order {
+        for i in 0..=p {
+            for j in 0..=p {
                 g += self.m[i][j] * (c[i] * c[j]);
                 r += self.nv[i][j] * (c[i] * c[j]);
             }
@@ -207,34 +227,29 @@ impl ColouredFilter {
                 g[(j, j)] += self.prior[j];
             }
             g.cholesky()
-        });
-        match ch {
-            Some(ch) => {
-                let inv = ch.inverse();
-                let mut x = inv * r;
-                for j in n..MAX_PARAMS {
-                    x[j] = 0.0;
-                }
-                self.x = x;
-                self.p = inv;
-                true
-            }
-            None => false,
+        })?;
+        let inv = ch.inverse();
+        let mut x = inv * r;
+        for j in n..MAX_PARAMS {
+            x[j] = 0.0;
         }
+        Some((x, inv))
     }
 
-    /// `a` with every pole z_i kept at least Δt/span from z = 1: a noise component whose memory
-    /// exceeds the span of the data cannot be told from the model's own smooth terms (a pole at 1
-    /// makes the first column of ΔH unobservable, c(1) = Π(1 − z_i) = 0), so the noise model may
-    /// not claim one. A pole closer than that is moved away from 1 along the line through it;
-    /// oscillatory poles (the sway) away from z = 1 are untouched.
-    fn within_span(&self, a: VecA) -> VecA {
-        let p = self.order;
+    /// `a` (order `p`) with every pole z_i kept at least Δt/span from z = 1: a noise component
+    /// whose memory exceeds the span of the data cannot be told from the model's own smooth terms
+    /// (a pole at 1 makes the first column of ΔH unobservable, c(1) = Π(1 − z_i) = 0), so the noise
+    /// model may not claim one. A pole closer than that is moved away from 1 along the line through
+    /// it; oscillatory poles (the sway) away from z = 1 are untouched.
+    fn within_span(&self, a: VecA, p: usize) -> VecA {
         let span = self.t_last - self.t_first.unwrap_or(self.t_last);
         if span <= 0.0 || self.dt <= 0.0 {
             return VecA::zeros();
         }
         let d_min = self.dt / span;
+        if a.iter().all(|&v| v == 0.0) {
+            return a;
+        }
         // Companion matrix of z^p − a_1 z^{p−1} − … − a_p (its eigenvalues are the poles).
         let mut comp = MatA::zeros();
         for j in 0..p {
@@ -242,9 +257,6 @@ impl ColouredFilter {
         }
         for j in 1..p {
             comp[(j, j - 1)] = 1.0;
-        }
-        if a.iter().all(|&v| v == 0.0) {
-            return a;
         }
         // Bounded iterations; a companion whose poles do not converge is not used (white noise).
         let Some(schur) = Schur::try_new(comp, f64::EPSILON, SCHUR_MAX_ITERATIONS) else {
@@ -278,15 +290,14 @@ impl ColouredFilter {
         VecA::from_fn(|j, _| if j < p { -poly[j + 1].re } else { 0.0 })
     }
 
-    /// `a` with the whitening filter's gain at zero frequency, c(1) = 1 − Σ a_j, kept at least
-    /// (Δt/span)^(1/4): the noise model may give the differenced noise a long-run σ at most N^(1/4)
-    /// times its innovation σ (N = span/Δt updates). A random walk over the span reaches N^(1/2),
-    /// but at that bound the deterministic misfit of error-free data was taken for noise (12″ of yaw
-    /// on error-free `sway`, docs/akf.md); the bound halfway (in log) between white and it holds.
-    /// Low-frequency content beyond it belongs to the model. The sum is moved to the bound by the
-    /// smallest change of a (equal shares).
-    fn bounded_dc_gain(&self, mut a: VecA) -> VecA {
-        let p = self.order;
+    /// `a` (order `p`) with the whitening filter's gain at zero frequency, c(1) = 1 − Σ a_j, kept
+    /// at least (Δt/span)^(1/4): the noise model may give the differenced noise a long-run σ at
+    /// most N^(1/4) times its innovation σ (N = span/Δt updates). A random walk over the span
+    /// reaches N^(1/2), but at that bound the deterministic misfit of error-free data was taken for
+    /// noise (12″ of yaw on error-free `sway`, docs/akf.md); the bound halfway (in log) between
+    /// white and it holds. Low-frequency content beyond it belongs to the model. The sum is moved
+    /// to the bound by the smallest change of a (equal shares).
+    fn bounded_dc_gain(&self, mut a: VecA, p: usize) -> VecA {
         let span = self.t_last - self.t_first.unwrap_or(self.t_last);
         if p == 0 || span <= 0.0 || self.dt <= 0.0 {
             return a;
@@ -303,9 +314,16 @@ impl ColouredFilter {
     }
 
     /// Whether the AR fit has started: the lagged sums have degrees of freedom beyond the model and
-    /// the noise model (more than n + 2p terms). Never for p = 0, whose sums equal the early ones.
+    /// the smallest AR model that may be fitted (AR(1) when selecting, else the fixed order). Never
+    /// for a white model (largest order 0), whose sums equal the early ones.
     fn ar_started(&self) -> bool {
-        self.order > 0 && self.count > (self.n + 2 * self.order) as u64
+        self.order > 0 && self.order_fits(if self.selecting { 1 } else { self.order })
+    }
+
+    /// Whether order `p` may be fitted: the lagged sums have degrees of freedom beyond the model
+    /// and the AR(p) model (more than n + 2p terms).
+    fn order_fits(&self, p: usize) -> bool {
+        self.count > (self.n + 2 * p) as u64
     }
 
     /// X̂ and Λ from every difference as white differenced least squares (a = 0).
@@ -329,20 +347,19 @@ impl ColouredFilter {
         }
     }
 
-    /// Residual autocovariance R_ij = Σ u_{k−i} u_{k−j} at X̂.
-    fn residual_cov(&self, i: usize, j: usize) -> f64 {
-        let x = &self.x;
+    /// Residual autocovariance R_ij = Σ u_{k−i} u_{k−j} at `x`.
+    fn residual_cov(&self, x: &VecX, i: usize, j: usize) -> f64 {
         self.s[i][j] - x.dot(&self.nv[i][j]) - x.dot(&self.nv[j][i])
             + (x.transpose() * self.m[i][j] * x)[0]
     }
 
-    /// Σ w² = Σ_ij c_i c_j R_ij, the whitened residuals' sum of squares at X̂ and â.
-    fn whitened_sum(&self) -> f64 {
-        let c = self.c();
+    /// Σ w² = Σ_ij c_i c_j R_ij, the whitened residuals' sum of squares at `x` and the whitening
+    /// filter `c` of order `p`.
+    fn whitened_sum(&self, x: &VecX, c: &[f64; MAX_LAGS], p: usize) -> f64 {
         let mut sw = 0.0;
-        for i in 0..=self.order {
-            for j in 0..=self.order {
-                sw += c[i] * c[j] * self.residual_cov(i, j);
+        for i in 0..=p {
+            for j in 0..=p {
+                sw += c[i] * c[j] * self.residual_cov(x, i, j);
             }
         }
         sw
@@ -353,49 +370,88 @@ impl ColouredFilter {
         ROUNDING_EPS * f64::EPSILON * self.s[0][0]
     }
 
-    /// One alternation: X̂ at the previous â, â at that X̂, X̂ again at the new â; then Λ.
-    fn solve(&mut self) {
-        let (n, p) = (self.n, self.order);
-        if !self.ar_started() {
-            return;
-        }
-        if !self.solve_x() {
-            return;
-        }
-        // â once the residuals have degrees of freedom beyond the model and the noise model.
+    /// One alternation for the AR(`p`) model warm-started at `a`: X̂ at `a`, â at that X̂, X̂ again
+    /// at the new â. Returns â, X̂, its relative covariance and the whitened sum of squares.
+    fn alternate(&self, a: VecA, p: usize) -> Option<(VecA, VecX, MatX, f64)> {
+        let (mut x, mut cov) = self.solve_x(&Self::c(&a, p), p)?;
+        let mut a = a;
         if p > 0 {
             let mut u = MatA::identity();
             let mut v = VecA::zeros();
             for i in 0..p {
                 for j in 0..p {
-                    u[(i, j)] = self.residual_cov(i + 1, j + 1);
+                    u[(i, j)] = self.residual_cov(&x, i + 1, j + 1);
                 }
-                v[i] = self.residual_cov(0, i + 1);
+                v[i] = self.residual_cov(&x, 0, i + 1);
             }
             // Residuals at the rounding of the sums (noise-free data): nothing to model.
-            let a = if (0..p).all(|i| u[(i, i)] > self.rounding()) {
+            let fit = if (0..p).all(|i| u[(i, i)] > self.rounding()) {
                 u.cholesky().map(|ch| ch.solve(&v))
             } else {
                 Some(VecA::zeros())
             };
-            if let Some(a) = a.filter(|a| a.iter().all(|v| v.is_finite())) {
-                self.a = self.bounded_dc_gain(self.within_span(a));
-                self.solve_x();
+            if let Some(fit) = fit.filter(|f| f.iter().all(|v| v.is_finite())) {
+                a = self.bounded_dc_gain(self.within_span(fit, p), p);
+                (x, cov) = self.solve_x(&Self::c(&a, p), p)?;
             }
         }
-        let mut sw = self.whitened_sum();
-        if sw <= self.rounding() && self.a.iter().any(|&v| v != 0.0) {
+        let sw = self.whitened_sum(&x, &Self::c(&a, p), p);
+        if p > 0 && sw <= self.rounding() && a.iter().any(|&v| v != 0.0) {
             // The noise model predicts the residuals to the rounding of the sums: they are
             // deterministic (noise-free data), not noise, and belong to no noise model.
-            self.a = VecA::zeros();
-            self.solve_x();
-            sw = self.whitened_sum();
+            let white = Self::c(&VecA::zeros(), p);
+            let (x, cov) = self.solve_x(&white, p)?;
+            let sw = self.whitened_sum(&x, &white, p);
+            return Some((VecA::zeros(), x, cov, sw));
         }
-        let dof = self.count.saturating_sub((n + p) as u64).max(1) as f64;
-        self.lambda = sw.max(self.rounding()) / dof;
+        Some((a, x, cov, sw))
     }
 
-    /// The noise model's AR coefficients a_1..a_p (zero until estimated).
+    /// One alternation per candidate order 0..=p_max (each warm-started at its own previous â; only
+    /// the fixed order when not selecting), then the order of least Bayesian information criterion
+    /// BIC(p) = N ln(Σw²/N) + p ln N over the N lagged terms: the order is identified from the
+    /// data (a sway line adds a resonance only where the data show it), not configured. X̂, its
+    /// covariance and Λ are those of that order.
+    fn solve(&mut self) {
+        if !self.ar_started() {
+            return;
+        }
+        let n = self.n;
+        let count = self.count as f64;
+        let floor = self.rounding();
+        let mut best: Option<(f64, usize, VecA, VecX, MatX, f64)> = None;
+        let first = if self.selecting { 0 } else { self.order };
+        for p in first..=self.order {
+            if !self.order_fits(p) {
+                break;
+            }
+            let Some((a, x, cov, sw)) = self.alternate(self.a_by_order[p], p) else {
+                continue;
+            };
+            self.a_by_order[p] = a;
+            let bic = count * (sw.max(floor) / count).ln() + p as f64 * count.ln();
+            if best.as_ref().is_none_or(|b| bic < b.0) {
+                best = Some((bic, p, a, x, cov, sw));
+            }
+        }
+        let Some((_, p, a, x, cov, sw)) = best else {
+            return;
+        };
+        self.selected = p;
+        self.a = a;
+        self.x = x;
+        self.p = cov;
+        let dof = self.count.saturating_sub((n + p) as u64).max(1) as f64;
+        self.lambda = sw.max(floor) / dof;
+    }
+
+    /// The order of the noise model the data selected at the latest update (0 until the AR fit
+    /// starts, and for white or noise-free data).
+    pub fn selected_order(&self) -> usize {
+        self.selected
+    }
+
+    /// The noise model's AR coefficients a_1..a_p of the selected order (zero until estimated).
     pub fn ar(&self) -> [f64; MAX_AR_ORDER] {
         std::array::from_fn(|j| self.a[j])
     }

@@ -2,8 +2,9 @@
 //! V^{b0} = B·[τ, τ², τ³], τ = t/T_n, identified by one of two laws:
 //!
 //! * `joint` (default; docs/akf.md): an extended Kalman filter of B jointly with an AR model of the
-//!   coloured noise of the differenced measurement, Λ its recursively estimated innovation variance:
-//!   our reading of the paper's reference (Panuska 1980, parameter estimation with correlated noise);
+//!   coloured noise of the differenced measurement (its order selected from the data), Λ its
+//!   recursively estimated innovation variance: our reading of the paper's reference (Panuska
+//!   1980, parameter estimation with correlated noise);
 //! * `innovation` (the earlier reading, §6.2): the `rls` filter with the running mean of the squared
 //!   innovations Λ in place of a configured R.
 //!
@@ -44,7 +45,7 @@ pub struct AkfConfig {
     pub tn: f64,
     /// joint | innovation: the joint filter of the model and the coloured noise (docs/akf.md), or the running innovation variance in place of R (§6.2).
     pub law: AkfLaw,
-    /// joint law: order of the AR model of the differenced measurement's noise, 0-4 (0: white).
+    /// joint law: largest order of the AR model of the differenced measurement's noise, 0-8 (0: white); the order used is selected from the data (BIC) at every update.
     pub ar_order: usize,
     /// s, joint law: step of the differenced measurement (the AR model's sampling step; 0 = every epoch).
     pub interval_s: f64,
@@ -59,9 +60,10 @@ impl Default for AkfConfig {
         AkfConfig {
             tn: 600.0,
             law: AkfLaw::Joint,
-            // Two resonances (a pair of poles each) for the sway bands seen on an axis; 6 and 8
-            // measured unstable on some runs (docs/akf.md).
-            ar_order: 4,
+            // Up to four resonances (a pair of poles each) for the sway lines an axis sees, the
+            // order itself selected from the data (docs/akf.md §3): three linear sway lines and
+            // the tilt walk need seven poles, and a fixed AR(4) left their bias (§6).
+            ar_order: 8,
             // 5-15 samples per period of a 5-15 s mooring sway, so the AR poles stay off the unit circle.
             interval_s: 1.0,
             lambda0: 1.0,
