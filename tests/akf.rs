@@ -324,7 +324,7 @@ fn under_heavy_linear_sway_akf_removes_the_bias_of_rls() {
 /// same sensor noise) the mean over six runs of the yaw error on `sway-heavy` less that on `static`
 /// is within 15″. The previous default, a fixed AR(4), cannot whiten an axis's three sway lines and
 /// the tilt walk (seven poles) and left +51″ over 50 runs (docs/akf.md §6); the order selected from
-/// the data leaves −0.6″.
+/// the data leaves −0.6″ (50 runs).
 #[test]
 fn heavy_linear_sway_leaves_no_yaw_bias_at_600_s() {
     let times = [600.0];
