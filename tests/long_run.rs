@@ -220,3 +220,48 @@ fn random_biases_land_on_the_limit_after_an_hour() {
         }
     }
 }
+
+/// Biases only on `static`, one gyro bias of 0.01 °/h along one navigation axis (no accelerometer
+/// bias), one hour. A vertical bias ε_U turns the computed b0 frame about the vertical, which over
+/// the window looks like a heading change: only its commutator with the Earth's rotation (the t⁴ term
+/// of gravity's path) tells them apart. A method holding the site's Earth-rate axis matches gravity's
+/// path at mid-window and carries ε_U·(t − t/2) into the heading at t: `trad` within 5 % of ε_U·t/2.
+/// `pkf` fits the apparent axis, and by 1 h the data have resolved part of it: its yaw lies between 0
+/// and ε_U·t/2 (docs/alignment.md §13, "What is left"). A north bias of the same size changes the
+/// apparent latitude as much but not the vertical rate, and turns neither heading by more than 2″.
+#[test]
+fn vertical_gyro_bias_turns_the_heading_by_half_its_drift() {
+    let base = scenario("static", true);
+    let c_b_n = euler_to_dcm(&Simulator::new(&base, 1).unwrap().truth(0.0));
+    let methods = ["trad", "pkf"].map(|m| MethodConfig::by_name(m).unwrap().with_tn(HOUR));
+    let times = [1800.0, HOUR];
+    let eps = 0.01;
+    for (axis, name) in [(2, "up"), (1, "north")] {
+        let mut sc = base.clone();
+        let mut along = nalgebra::Vector3::zeros();
+        along[axis] = eps;
+        sc.errors.gyro_bias_dph = (c_b_n.transpose() * along).into();
+        sc.errors.accel_bias_ug = [0.0; 3];
+        let e = evaluate_run(&sc, 1, &methods, &context(&sc), &times).unwrap();
+        for (k, &t) in times.iter().enumerate() {
+            let (bias, drift, _) = yaw_limit(&sc, t);
+            let [trad, pkf] = [0, 1].map(|m| e[m][k].unwrap()[2] / ARCSEC - bias);
+            if axis == 2 {
+                let half = drift / 2.0;
+                assert!(
+                    (trad - half).abs() < 0.05 * half,
+                    "ε_U at {t} s: trad's yaw {trad:.2}″ off the limit, ε_U·t/2 = {half:.2}″"
+                );
+                assert!(
+                    pkf > 0.0 && pkf < 1.02 * half,
+                    "ε_U at {t} s: pkf's yaw {pkf:.2}″ off the limit, ε_U·t/2 = {half:.2}″"
+                );
+            } else {
+                assert!(
+                    trad.abs() < 2.0 && pkf.abs() < 2.0,
+                    "ε_{name} at {t} s: yaw off the limit by {trad:.2}″ (trad), {pkf:.2}″ (pkf)"
+                );
+            }
+        }
+    }
+}
