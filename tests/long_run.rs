@@ -228,7 +228,7 @@ fn random_biases_land_on_the_limit_after_an_hour() {
 /// path at mid-window and carries ε_U·(t − t/2) into the heading at t: `trad` within 5 % of ε_U·t/2.
 /// `pkf` fits the apparent axis, and by 1 h the data have resolved part of it: its yaw lies between 0
 /// and ε_U·t/2 (docs/alignment.md §13, "What is left"). A north bias of the same size changes the
-/// apparent latitude as much but not the vertical rate, and turns neither heading by more than 2″.
+/// apparent latitude comparably but not the vertical rate, and turns neither heading by more than 2″.
 #[test]
 fn vertical_gyro_bias_turns_the_heading_by_half_its_drift() {
     let base = scenario("static", true);
