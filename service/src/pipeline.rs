@@ -1388,6 +1388,45 @@ mod tests {
     }
 
     #[test]
+    fn batches_spread_over_the_workers_are_bit_identical_to_the_offline_tool() {
+        let m = method(sins_align::DEFAULT_METHOD, 1);
+        let input = samples(25.0);
+        let restart_at = 1500;
+        let expected = offline(&m, &input, Some(restart_at));
+        let mut outputs = Vec::new();
+        thread::scope(|scope| {
+            let workers = AxisWorkers::spawn(scope).unwrap();
+            let mut b = Batched::new(&m, 64, workers, Collect(&mut outputs)).unwrap();
+            // Batches always pay here: every wake-up's messages are collected and spread.
+            b.costs.straight_ns = f64::INFINITY;
+            b.collecting = true;
+            for (k, (id, sample)) in input.iter().enumerate() {
+                if k == restart_at {
+                    b.send(Msg::Restart(RestartCause::Requested)).unwrap();
+                }
+                let msg = Msg::Sample(Accepted {
+                    id: *id,
+                    sample: *sample,
+                });
+                b.send(msg).unwrap();
+                // Wake-ups of 50 (and the capacity's 64 within none of them).
+                if k % 50 == 49 {
+                    b.flush().unwrap();
+                }
+            }
+            b.flush().unwrap();
+            assert!(b.costs.batched_ns.is_finite(), "no batch was spread");
+            assert!(b.collecting, "batches stayed on");
+        });
+        let got = answers(&outputs);
+        assert_eq!(got.len(), input.len(), "one answer per sample");
+        for (k, (answer, want)) in got.iter().zip(&expected).enumerate() {
+            assert_eq!(answer.id, input[k].0, "answers in input order");
+            assert_eq!(&answer.estimate, want, "sample {k} differs");
+        }
+    }
+
+    #[test]
     fn batches_are_collected_only_while_they_pay() {
         let us = std::time::Duration::from_micros;
         let mut costs = FanOutCosts::default();
