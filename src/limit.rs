@@ -13,7 +13,8 @@ pub struct Limit {
     pub phi: Vector3<f64>,
     /// The same as Euler-angle errors [pitch, roll, yaw] (estimate − truth) at the evaluated attitude, rad.
     pub bias: Vector3<f64>,
-    /// White-noise floor [VRW/(g√T), VRW/(g√T), N/(ω cos L √T)] (eq. 25), rad.
+    /// White-noise floor [level, level, ARW/(ω cos L √T)], rad: the level's is [`level_floor`]
+    /// (VRW/(g√T) of eq. 25 early, √(ARW·VRW/g) once the gyro's angle random walk dominates).
     pub floor: Vector3<f64>,
     /// sqrt(bias² + floor²) per angle, rad.
     pub rms: Vector3<f64>,
@@ -39,13 +40,11 @@ pub fn limit(
     );
     let truth = euler_to_dcm(att_now);
     let bias = euler_error(&((Matrix3::identity() - skew(&phi)) * truth), &truth);
-    let sqrt_t = t.max(1e-9).sqrt();
-    let level = errors.vrw / (g * sqrt_t);
-    let floor = Vector3::new(
-        level,
-        level,
-        errors.arw / (OMEGA_IE * earth.cos_lat() * sqrt_t),
-    );
+    let noise = SensorNoise {
+        arw: errors.arw,
+        vrw: errors.vrw,
+    };
+    let floor = noise_floor(earth, &noise, t);
     let rms = bias.zip_map(&floor, |b, f| b.hypot(f));
     Limit {
         phi,
@@ -53,6 +52,33 @@ pub fn limit(
         floor,
         rms,
     }
+}
+
+/// The least 1σ (rad) with which any estimator can know the current level (pitch or roll) after
+/// `t` s of data from a sensor of angle random walk `arw` (rad/√s) and velocity random walk `vrw`
+/// (m/s/√s) under specific force `g` (m/s²).
+///
+/// The gyro's angle random walk tilts the attitude as a random walk of intensity q = ARW²; the
+/// accelerometers see the tilt as g·tilt in white noise of intensity VRW², i.e. the tilt in white
+/// noise of intensity r = (VRW/g)². The Kalman–Bucy filter of that walk from a diffuse start solves
+/// Ṗ = q − P²/r, P(0) = ∞: P(t) = √(q r)·coth(t/τ) with τ = √(r/q) = VRW/(g·ARW) (docs/sigma.md §5).
+/// For t ≪ τ that is r/t, the VRW/(g√t) of eq. 25 (the walk has not moved yet); for t ≫ τ it is
+/// √(ARW·VRW/g), what the walk leaves however long the data. Written as (r/t)·x·coth x with
+/// x = t/τ, so that ARW = 0 gives eq. 25.
+pub fn level_floor(arw: f64, vrw: f64, g: f64, t: f64) -> f64 {
+    let t = t.max(1e-9);
+    if vrw <= 0.0 {
+        return 0.0;
+    }
+    let r = (vrw / g).powi(2);
+    let x = t * g * arw.max(0.0) / vrw;
+    // x·coth x, whose series 1 + x²/3 is exact to rounding below 1e-4.
+    let x_coth_x = if x < 1e-4 {
+        1.0 + x * x / 3.0
+    } else {
+        x / x.tanh()
+    };
+    (r / t * x_coth_x).sqrt()
 }
 
 /// The 1σ of the bias-driven Euler errors [pitch, roll, yaw] (rad) at attitude `c_b_to_n`, for
@@ -107,7 +133,7 @@ pub fn euler_jacobian(c: &Matrix3<f64>) -> Matrix3<f64> {
 
 /// What the site allows a sensor of this specification: the 1σ [pitch, roll, yaw] (rad) of an ideal
 /// stationary alignment after `t` s at attitude `c_b_to_n`, i.e. the bias specification's share
-/// ([`bias_sigma`], eq. 24) and the white-noise floor (eq. 25), root-sum-square. It is `limit_rms`
+/// ([`bias_sigma`], eq. 24) and the white-noise floor ([`noise_floor`]), root-sum-square. It is `limit_rms`
 /// with the biases known only by their 1σ: the σ no method's honest σ can fall below.
 pub fn sigma_limit(
     earth: &Earth,
@@ -154,6 +180,57 @@ mod tests {
                 "at {att}: {analytic} vs {numeric}"
             );
         }
+    }
+
+    /// The level floor against a scalar Kalman filter run numerically: the tilt a random walk of
+    /// intensity ARW², observed every `dt` in white noise of intensity (VRW/g)² (variance
+    /// (VRW/g)²/dt per sample), from a diffuse start. Over t/τ from 0.01 to 30 the filter's σ after
+    /// t s matches the closed form to 0.5 % (the discretisation's error is of order dt/τ); and the
+    /// limit cases: eq. 25 for t ≪ τ, √(ARW·VRW/g) for t ≫ τ, eq. 25 to rounding without angle random walk.
+    #[test]
+    fn the_level_floor_is_the_kalman_filter_of_the_tilt_walk() {
+        let spec = ErrorSpec::default().to_si();
+        let g = 9.8;
+        for (arw, vrw) in [(spec.arw, spec.vrw), (1e-5, 3e-4), (2e-6, 1e-3)] {
+            let tau = vrw / (g * arw);
+            let (q, r) = (arw * arw, (vrw / g).powi(2));
+            let dt = tau / 2000.0;
+            let mut p = f64::INFINITY;
+            let mut k = 0u64;
+            for x in [0.01, 0.1, 0.5, 1.0, 2.0, 5.0, 30.0] {
+                let t = x * tau;
+                while (k as f64) * dt < t - 0.5 * dt {
+                    k += 1;
+                    let prior = if p.is_finite() { p + q * dt } else { p };
+                    let noise = r / dt;
+                    p = if prior.is_finite() {
+                        prior * noise / (prior + noise)
+                    } else {
+                        noise
+                    };
+                }
+                let want = level_floor(arw, vrw, g, k as f64 * dt);
+                assert!(
+                    (p.sqrt() / want - 1.0).abs() < 5e-3,
+                    "arw {arw}, vrw {vrw}, t/τ {x}: filter {} vs closed form {want}",
+                    p.sqrt()
+                );
+            }
+            let white = |t: f64| vrw / (g * t.sqrt());
+            let early = 1e-3 * tau;
+            assert!((level_floor(arw, vrw, g, early) / white(early) - 1.0).abs() < 1e-6);
+            let late = 1e3 * tau;
+            let walk = (arw * vrw / g).sqrt();
+            assert!((level_floor(arw, vrw, g, late) / walk - 1.0).abs() < 1e-9);
+            for t in [1.0, 120.0, 3600.0] {
+                assert!((level_floor(0.0, vrw, g, t) / white(t) - 1.0).abs() < 1e-12);
+            }
+        }
+        // The public sensor: τ = 34 s, 0.35″ from a few τ on, against eq. 25's 0.19″ at 120 s.
+        let tau = spec.vrw / (g * spec.arw);
+        assert!((tau - 34.4).abs() < 0.1, "{tau}");
+        let at_120 = level_floor(spec.arw, spec.vrw, g, 120.0) / ARCSEC;
+        assert!((at_120 - 0.352).abs() < 0.005, "{at_120}");
     }
 
     #[test]

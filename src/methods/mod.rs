@@ -445,9 +445,11 @@ pub(crate) fn estimate_from(
     }
 }
 
-/// The white-noise floor of §8 at time t: [VRW/(g√t), VRW/(g√t), ARW/(ω cos L √t)], rad.
+/// The white-noise floor at time t, rad: for pitch and roll the tilt random walk observed in the
+/// accelerometers' white noise ([`crate::limit::level_floor`], VRW/(g√t) early, √(ARW·VRW/g) from
+/// a few VRW/(g·ARW) on), for the heading ARW/(ω_ie cos L √t) (eq. 25).
 pub fn noise_floor(earth: &Earth, noise: &SensorNoise, t: f64) -> Vector3<f64> {
-    let st = t.max(1e-9).sqrt();
-    let level = noise.vrw / (earth.g * st);
-    Vector3::new(level, level, noise.arw / (OMEGA_IE * earth.cos_lat() * st))
+    let level = crate::limit::level_floor(noise.arw, noise.vrw, earth.g, t);
+    let heading = noise.arw / (OMEGA_IE * earth.cos_lat() * t.max(1e-9).sqrt());
+    Vector3::new(level, level, heading)
 }
