@@ -6,14 +6,12 @@
 //!   3σ and RMS(error/σ) in [0.7, 1.4] — the goal, no allowance; the same check rejects the
 //!   σ divided or multiplied by three, so it can fail;
 //! - **the accuracy goals**, each run's error over its own limit_rms pooled as sqrt(mean(ratio²)):
-//!   heading ≤ 2.0 at 120 s, ≤ 1.3 at 300 s, ≤ 1.1 at 600 s; pitch and roll ≤ 1.2 at 300 and 600 s.
-//!
-//! Known gap, printed and not asserted: pitch and roll at 120 s (1.36 against the goal's 1.2). A
-//! few runs carry most of it: where the bias share of one level angle's limit passes near zero
-//! (the heading sway turns the bias tilt from one Euler axis to the other) the limit is the white
-//! floor VRW/(g√T), 0.2″ at 120 s, while the current level cannot be known better than
-//! sqrt(ARW·VRW/g), 0.35″ with this sensor (the gyro's angle random walk keeps tilting C_b^{b0}),
-//! and `pkf`'s is 1–3″ (docs/sigma.md §4).
+//!   heading ≤ 2.0 at 120 s, ≤ 1.3 at 300 s, ≤ 1.1 at 600 s; pitch and roll ≤ 1.2 at 120, 300 and
+//!   600 s. The level's limit is the physical one (`limit::level_floor`: the gyro's angle random
+//!   walk keeps tilting the attitude, so the current level cannot be known better than
+//!   √(ARW·VRW/g), 0.35″ with this sensor, where eq. 25's VRW/(g√T) gave 0.19″ at 120 s); with it
+//!   and the measurement variance identified with the sway lines the level is 1.18 / 1.17 at 120 s
+//!   (1.36 / 1.36 against eq. 25 with the configured R, docs/sigma.md §4).
 //!
 //! Why all hundred and not a smaller sample: the per-run ratio is heavy-tailed (a run whose limit
 //! component is 0.3″ weighs as much as sixty ordinary ones), so small samples are not
@@ -37,10 +35,10 @@ const MAX_OUTSIDE_3SIGMA: usize = 5;
 const RMS_BAND: (f64, f64) = (0.7, 1.4);
 
 /// The accuracy goals per time: the largest pooled ratio to the limit for [pitch, roll, yaw]
-/// (`None`: no goal, or the known gap at 120 s for the level).
+/// (`None`: no goal).
 const RATIO_GOALS: [[Option<f64>; 3]; 4] = [
     [None, None, None],
-    [None, None, Some(2.0)],
+    [Some(1.2), Some(1.2), Some(2.0)],
     [Some(1.2), Some(1.2), Some(1.3)],
     [Some(1.2), Some(1.2), Some(1.1)],
 ];

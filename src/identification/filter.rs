@@ -471,8 +471,14 @@ impl AxisFilter {
         };
         let found = identify(&times, &values, &trend, MAX_LINES, psd);
         let mut restarted = (*pending.fresh).clone();
-        if let Some(lines) = &found {
-            restarted.add_lines(lines);
+        if let Some(fit) = &found {
+            restarted.add_lines(&fit.lines);
+            if let NoiseLaw::Fixed { .. } = restarted.law {
+                // What the trend, the lines and the sensor's walks leave is the white measurement
+                // variance, bounded below by the rounding of the measurement itself.
+                let scale = values.iter().fold(0.0, |a: f64, v| a.max(v.abs()));
+                restarted.lambda = fit.residual_var.max((f64::EPSILON * scale).powi(2));
+            }
         }
         for (t, h, z) in &pending.updates {
             restarted.step(*t, h, *z);
@@ -658,6 +664,48 @@ mod tests {
             f.update(t, &[t * t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], 0.3 * t * t);
         }
         assert!((f.snapshot().x[0] - 0.3).abs() < 1e-9);
+    }
+
+    /// With the sway lines identified from the data, the fixed law's R is identified with them:
+    /// after the window it is the residual variance of the window's fit, the white measurement
+    /// noise (here 1 cm at 1σ on a trend and one line, against a configured R of 0.01 m² = (10 cm)²),
+    /// within its sampling error; without lines the configured R stays.
+    #[test]
+    fn the_measurement_variance_is_identified_with_the_lines() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let filter =
+            |lines: Option<SwayLines>| {
+                let d = Disturbance {
+                    arw: 1e-9,
+                    vrw: 1e-8,
+                    g: 9.8,
+                    sway: None,
+                    lines,
+                };
+                AxisFilter::new(3, &[1e4; MAX_PARAMS], NoiseLaw::Fixed { r: 0.01 })
+                    .with_disturbance(Domain::Position, &d, 1.0)
+            };
+        let lines = SwayLines {
+            window_s: 60.0,
+            max_window_s: 60.0,
+            trend_params: 3,
+        };
+        let (mut with, mut without) = (filter(Some(lines)), filter(None));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let w = std::f64::consts::TAU / 7.0;
+        for k in 1..=100 {
+            let t = f64::from(k);
+            let e: f64 = StandardNormal.sample(&mut rng);
+            let z = 4.9 * t * t + 0.5 * t - 1.0 + 0.2 * (w * t).sin() + 0.01 * e;
+            let h = [1.0, t, t * t, 0.0, 0.0, 0.0, 0.0];
+            with.update(t, &h, z);
+            without.update(t, &h, z);
+        }
+        assert_eq!(with.lines.as_ref().map(|l| l.count), Some(1));
+        let ratio = with.lambda / 1e-4;
+        assert!((ratio - 1.0).abs() < 0.5, "R = {} m²", with.lambda);
+        assert_eq!(without.lambda, 0.01);
     }
 
     /// The sway band's discrete model: Φ → I as dt → 0, Q positive semi-definite, and the process stays

@@ -38,6 +38,17 @@ pub struct SwayLine {
     pub omega_sigma: f64,
 }
 
+/// What one window's identification found: the lines, and the variance of what neither the
+/// trend nor the lines explain.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LineFit {
+    /// The lines, strongest first.
+    pub lines: Vec<SwayLine>,
+    /// Residual variance of the joint fit of the trend and the lines per degree of freedom
+    /// (samples less the linear coefficients and the frequencies), (unit of the measurement)².
+    pub residual_var: f64,
+}
+
 /// The trend and lines model at the current frequencies: design matrix [trend | cos | sin].
 fn design(t: &[f64], trend: &DMatrix<f64>, omegas: &[f64]) -> DMatrix<f64> {
     let m = trend.ncols();
@@ -82,7 +93,7 @@ pub fn identify(
     trend: &DMatrix<f64>,
     max_lines: usize,
     noise_psd: impl Fn(f64) -> f64,
-) -> Option<Vec<SwayLine>> {
+) -> Option<LineFit> {
     let n = t.len();
     let m = trend.ncols();
     if n < 2 * m + 3 || z.len() != n || trend.nrows() != n {
@@ -114,6 +125,7 @@ pub fn identify(
         .collect();
     let mut omegas: Vec<f64> = Vec::new();
     let (_, mut residual) = solve(&design(t, trend, &omegas), &zv)?;
+    let mut residual_var = residual.norm_squared() / (n - m) as f64;
     let mut lines: Vec<SwayLine> = Vec::new();
     while omegas.len() < max_lines && grid.len() >= 3 {
         // The largest peak of the residual's periodogram (the phasor e^{iωkΔ} turned by a fixed
@@ -158,6 +170,7 @@ pub fn identify(
         }
         omegas = trial;
         residual = r;
+        residual_var = var;
         lines = omegas
             .iter()
             .enumerate()
@@ -168,7 +181,10 @@ pub fn identify(
             })
             .collect();
     }
-    Some(lines)
+    Some(LineFit {
+        lines,
+        residual_var,
+    })
 }
 
 /// Joint fit of the trend and the lines, frequencies included (Gauss–Newton from `omegas`, which it
@@ -238,10 +254,39 @@ mod tests {
             })
             .collect();
         let found = identify(&t, &z, &cubic(&t), 6, |_| PSD).unwrap();
-        assert_eq!(found.len(), 2, "{found:?}");
-        let l = &found;
+        assert_eq!(found.lines.len(), 2, "{found:?}");
+        let l = &found.lines;
         assert!((l[0].omega - w1).abs() < 1e-6 && (l[0].amplitude - 0.8).abs() < 1e-5);
         assert!((l[1].omega - w2).abs() < 1e-5 && (l[1].amplitude - 0.05).abs() < 1e-5);
+    }
+
+    /// The residual variance is what neither the trend nor the lines explain: white noise of a known
+    /// variance on a trend and a line, 120 s at 1 Hz, gives it back within its sampling error
+    /// (about 13 % at 1σ for 110 degrees of freedom, checked at 3σ); and without the noise it
+    /// vanishes.
+    #[test]
+    fn the_residual_variance_is_the_white_noise_left() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let t: Vec<f64> = (0..=120).map(f64::from).collect();
+        let w = std::f64::consts::TAU / 9.0;
+        let signal = |t: f64| 4.9 * t * t - 0.2 * t + 0.3 * (w * t + 1.0).cos();
+        let sigma = 0.01;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let z: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                let e: f64 = StandardNormal.sample(&mut rng);
+                signal(t) + sigma * e
+            })
+            .collect();
+        let fit = identify(&t, &z, &cubic(&t), 6, |_| PSD).unwrap();
+        assert_eq!(fit.lines.len(), 1, "{fit:?}");
+        let ratio = fit.residual_var / (sigma * sigma);
+        assert!((ratio - 1.0).abs() < 0.4, "{ratio}");
+        let clean: Vec<f64> = t.iter().map(|&t| signal(t)).collect();
+        let fit = identify(&t, &clean, &cubic(&t), 6, |_| PSD).unwrap();
+        assert!(fit.residual_var < 1e-20, "{}", fit.residual_var);
     }
 
     /// A trend alone, with a disturbance below the noise level, gives no line.
@@ -253,6 +298,6 @@ mod tests {
             .map(|&t| 4.9 * t * t + 1e-3 * t * t * t + 1e-6 * (t * 7.77).sin())
             .collect();
         let found = identify(&t, &z, &cubic(&t), 6, |_| PSD).unwrap();
-        assert!(found.is_empty(), "{found:?}");
+        assert!(found.lines.is_empty(), "{found:?}");
     }
 }

@@ -1,7 +1,8 @@
 //! `pkf` (our variant, the default): a Kalman filter per b0 axis on the apparent POSITION with the
 //! exact trigonometric basis and the sway offset terms (eq. 16), the tilt random walk of C_b^{b0}
 //! as disturbance states (from the sensor's angle and velocity random walk), the linear sway as a
-//! band-pass disturbance, a white variance for what neither models, measurement updates every
+//! band-pass disturbance or as spectral lines identified from the data, a white variance for what
+//! none of them models (identified with the lines from the data), measurement updates every
 //! `interval_s`; the heading from the rotation-constrained fusion of the three axes, the level
 //! from the modelled specific force at the current time.
 
@@ -27,7 +28,9 @@ const MAX_WINDOW_UPDATES: f64 = 600.0;
 pub struct PkfConfig {
     /// s, normalising time T_n of the basis (conditioning only: the trigonometric basis is exact).
     pub tn: f64,
-    /// m², white measurement variance of P^b0 (unmodelled sway displacement).
+    /// m², white measurement variance of P^b0 (unmodelled sway displacement) until the first sway
+    /// window closes; from then on it is identified from the data, as the residual variance of the
+    /// window's fit of the trend and the sway lines (used throughout when sway_window_s = 0).
     pub r: f64,
     /// s, measurement-update interval of the axis filters (0 = every epoch).
     pub interval_s: f64,
