@@ -10,7 +10,7 @@
 //!   600 s. The level's limit is the physical one (`limit::level_floor`: the gyro's angle random
 //!   walk keeps tilting the attitude, so the current level cannot be known better than
 //!   √(ARW·VRW/g), 0.35″ with this sensor, where eq. 25's VRW/(g√T) gave 0.19″ at 120 s); with it
-//!   and the measurement variance identified with the sway lines the level is 1.18 / 1.17 at 120 s
+//!   and the measurement variance identified with the sway lines the level is 1.09 / 1.15 at 120 s
 //!   (1.36 / 1.36 against eq. 25 with the configured R, docs/sigma.md §4).
 //!
 //! Why all hundred and not a smaller sample: the per-run ratio is heavy-tailed (a run whose limit

@@ -161,11 +161,14 @@ pub fn identify(
         let amplitude_sigma = (2.0 * var / n as f64)
             .max(2.0 * noise_psd(trial[j]) / span)
             .sqrt();
-        let distinct = omegas.iter().all(|&o| (o - trial[j]).abs() > 0.5 * step);
-        if !(amplitude > DETECTION_SIGMAS * amplitude_sigma
-            && distinct
-            && (w_lo..=w_hi).contains(&trial[j]))
-        {
+        // The joint fit moves every frequency, not only the new one's: each must stay in the band
+        // (a "line" slower than the band is a trend the Earth terms already span, and fitted
+        // against them it leaves both undetermined) and apart from the others. A frequency the
+        // fit turns negative is the same sinusoid at |ω|.
+        let in_band = trial.iter().all(|&o| (w_lo..=w_hi).contains(&o.abs()));
+        let distinct = (0..trial.len())
+            .all(|a| (0..a).all(|b| (trial[a].abs() - trial[b].abs()).abs() > 0.5 * step));
+        if !(amplitude > DETECTION_SIGMAS * amplitude_sigma && distinct && in_band) {
             break;
         }
         omegas = trial;
@@ -175,7 +178,7 @@ pub fn identify(
             .iter()
             .enumerate()
             .map(|(j, &omega)| SwayLine {
-                omega,
+                omega: omega.abs(),
                 amplitude: fit[m + 2 * j].hypot(fit[m + 2 * j + 1]),
                 omega_sigma: (var * cov_scale[j]).sqrt(),
             })
@@ -287,6 +290,55 @@ mod tests {
         let clean: Vec<f64> = t.iter().map(|&t| signal(t)).collect();
         let fit = identify(&t, &clean, &cubic(&t), 6, |_| PSD).unwrap();
         assert!(fit.residual_var < 1e-20, "{}", fit.residual_var);
+    }
+
+    /// Every line found lies in the band (at least two cycles in the window, at most the Nyquist
+    /// frequency) and apart from the others, whatever the joint fit does to the earlier lines'
+    /// frequencies when a new one joins: random sums of sinusoids of periods 3–200 s (some slower
+    /// than the window, which the cubic trend spans only in part) over 60 s at 1 Hz.
+    #[test]
+    fn every_line_stays_in_the_band() {
+        use rand::{Rng, SeedableRng};
+        let t: Vec<f64> = (0..=60).map(f64::from).collect();
+        let (w_lo, w_hi) = (2.0 * std::f64::consts::TAU / 60.0, std::f64::consts::PI);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        for case in 0..100 {
+            let waves: Vec<(f64, f64, f64)> = (0..rng.gen_range(1..=5))
+                .map(|_| {
+                    let period: f64 = 3.0 * (200.0_f64 / 3.0).powf(rng.gen_range(0.0..1.0));
+                    let amplitude = rng.gen_range(0.01..1.0) * (period / 10.0).powi(2);
+                    (
+                        std::f64::consts::TAU / period,
+                        amplitude,
+                        rng.gen_range(0.0..6.3),
+                    )
+                })
+                .collect();
+            let z: Vec<f64> = t
+                .iter()
+                .map(|&t| {
+                    let sway: f64 = waves.iter().map(|&(w, a, p)| a * (w * t + p).cos()).sum();
+                    4.9 * t * t + sway
+                })
+                .collect();
+            let Some(fit) = identify(&t, &z, &cubic(&t), 6, |_| PSD) else {
+                continue;
+            };
+            let step = std::f64::consts::TAU / (PADDING * 60.0);
+            for (a, l) in fit.lines.iter().enumerate() {
+                assert!(
+                    (w_lo..=w_hi).contains(&l.omega),
+                    "case {case}: line {a} at {} rad/s, outside [{w_lo}, {w_hi}]: {waves:?}",
+                    l.omega
+                );
+                for b in &fit.lines[..a] {
+                    assert!(
+                        (l.omega - b.omega).abs() > 0.5 * step,
+                        "case {case}: {fit:?}"
+                    );
+                }
+            }
+        }
     }
 
     /// A trend alone, with a disturbance below the noise level, gives no line.
