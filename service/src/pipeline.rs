@@ -53,6 +53,7 @@
 //! a final status.
 
 use std::thread;
+use std::time::{Duration, Instant};
 
 use crossbeam::channel::{bounded, Receiver, Sender};
 use sins_align::identification::AxisSnapshot;
@@ -514,7 +515,7 @@ impl<K: Sink> Batched<K> {
         Ok(Batched {
             stages: Box::new(InlineStages::new(method)?),
             workers,
-            costs: FanOutCosts::default(),
+            costs: FanOutCosts::new(Instant::now()),
             sink,
             capacity,
             pending: Vec::with_capacity(capacity),
@@ -529,7 +530,7 @@ impl<K: Sink> Batched<K> {
     /// [`TIMED_EVERY`] timed for [`FanOutCosts`].
     fn straight_on(&mut self, msg: Input) -> Result<(), Failure> {
         self.streamed += 1;
-        let start = self.costs.time_this().then(std::time::Instant::now);
+        let start = self.costs.time_this().then(Instant::now);
         self.stages.send(msg, &mut self.sink, &self.load)?;
         if let Some(start) = start {
             self.costs.straight(start.elapsed());
@@ -540,7 +541,7 @@ impl<K: Sink> Batched<K> {
     /// The pending batch through every stage, timed for [`FanOutCosts`] when its epochs went
     /// to the workers.
     fn process(&mut self) -> Result<(), Failure> {
-        let start = std::time::Instant::now();
+        let start = Instant::now();
         // The pending vector is kept for the next batch (no allocation per batch).
         let mut batch = std::mem::take(&mut self.pending);
         let n = batch.len();
@@ -581,7 +582,8 @@ impl<K: Sink> Batched<K> {
         for msg in identified {
             self.stages.publish(msg, &mut self.sink, &self.load)?;
         }
-        self.costs.fanned(n, start.elapsed());
+        let now = Instant::now();
+        self.costs.fanned(n, now - start, now);
         Ok(())
     }
 }
@@ -628,8 +630,7 @@ impl<K: Sink> Inlet for Batched<K> {
                 stage.took(streamed, streamed);
             }
         }
-        self.costs.went_straight(streamed);
-        self.collecting = self.costs.collect();
+        self.collecting = self.costs.collect(Instant::now());
         Ok(())
     }
 }
@@ -753,10 +754,11 @@ impl AxisWorkers {
 /// Whether batches pay for the workers, judged from what the whole pipeline takes per message
 /// on this machine as the run goes: straight on (one message in [`TIMED_EVERY`] timed) and
 /// in a batch spread over the workers (each such batch timed, mechanisation to sink). Cheap
-/// axes, or a crowded machine where the workers wait for a core, make the batch dearer; a
-/// batch that did not pay is tried again only after `gap` messages went straight on, the gap
-/// doubling after each loss (from [`MIN_TRIAL_GAP`] to [`MAX_TRIAL_GAP`]), so a losing trial
-/// costs a fraction of a percent, and a machine that frees up is noticed within the gap.
+/// axes, or a crowded machine where the workers wait for a core, make the batch dearer. A
+/// batch is first tried [`MIN_TRIAL_GAP`] into the run; one that did not pay is tried again
+/// only after a gap of time that doubles after each loss, up to [`MAX_TRIAL_GAP`]. So a losing
+/// trial (a few ms at worst, on a crowded machine) costs well under 1 % of the time, and a
+/// machine that frees up is noticed within the gap.
 #[derive(Debug, Clone, Copy)]
 struct FanOutCosts {
     /// Straight-on time per message, ns (running mean); 0 until measured.
@@ -765,19 +767,20 @@ struct FanOutCosts {
     batched_ns: f64,
     /// Messages seen straight on (for [`TIMED_EVERY`]).
     seen: usize,
-    /// Straight-on messages still to go before the next trial.
-    until_trial: usize,
+    /// When the next batch may be tried.
+    next_trial: Instant,
     /// The gap after the next losing trial.
-    gap: usize,
+    gap: Duration,
 }
 
-impl Default for FanOutCosts {
-    fn default() -> Self {
+impl FanOutCosts {
+    /// Costs unknown, the first trial [`MIN_TRIAL_GAP`] after `now`.
+    fn new(now: Instant) -> FanOutCosts {
         FanOutCosts {
             straight_ns: 0.0,
             batched_ns: f64::INFINITY,
             seen: 0,
-            until_trial: MIN_TRIAL_GAP,
+            next_trial: now + MIN_TRIAL_GAP,
             gap: MIN_TRIAL_GAP,
         }
     }
@@ -789,12 +792,10 @@ const TRIAL_BATCH: usize = 256;
 
 /// Weight of the newest measurement in [`FanOutCosts`]' running mean.
 const COST_WEIGHT: f64 = 0.125;
-/// Straight-on messages before the first trial of a batch, and after the first losing one:
-/// 16 384, 82 s of a paced 200 Hz stream, a few hundredths of a second of a backlog.
-const MIN_TRIAL_GAP: usize = 1 << 14;
-/// The longest gap: 262 144 messages, 22 min of a paced 200 Hz stream, about a second of a
-/// backlog.
-const MAX_TRIAL_GAP: usize = 1 << 18;
+/// Time before the first trial of a batch, and after the first losing one.
+const MIN_TRIAL_GAP: Duration = Duration::from_secs(1);
+/// The longest gap between two trials.
+const MAX_TRIAL_GAP: Duration = Duration::from_secs(64);
 
 impl FanOutCosts {
     /// Whether the next straight-on message is to be timed.
@@ -805,27 +806,26 @@ impl FanOutCosts {
     }
 
     /// One straight-on message took `elapsed`.
-    fn straight(&mut self, elapsed: std::time::Duration) {
+    fn straight(&mut self, elapsed: Duration) {
         let ns = elapsed.as_nanos() as f64;
         self.straight_ns = if self.straight_ns == 0.0 {
             ns
         } else {
+            // A timed message that was preempted (ms, against µs) is not the pipeline's cost:
+            // one reading may at most double its share of the mean, so a crowded moment cannot
+            // make batches look cheap for the rest of the run.
+            let ns = ns.min(2.0 * self.straight_ns);
             self.straight_ns + COST_WEIGHT * (ns - self.straight_ns)
         };
     }
 
-    /// `messages` went straight on.
-    fn went_straight(&mut self, messages: usize) {
-        self.until_trial = self.until_trial.saturating_sub(messages);
-    }
-
-    /// A batch of `messages` spread over the workers took `elapsed`.
-    fn fanned(&mut self, messages: usize, elapsed: std::time::Duration) {
+    /// A batch of `messages` spread over the workers took `elapsed`, ending at `now`.
+    fn fanned(&mut self, messages: usize, elapsed: Duration, now: Instant) {
         self.batched_ns = elapsed.as_nanos() as f64 / messages.max(1) as f64;
         if self.pays() {
             self.gap = MIN_TRIAL_GAP;
         } else {
-            self.until_trial = self.gap;
+            self.next_trial = now + self.gap;
             self.gap = (self.gap * 2).min(MAX_TRIAL_GAP);
         }
     }
@@ -835,10 +835,10 @@ impl FanOutCosts {
         self.batched_ns < self.straight_ns
     }
 
-    /// Whether to collect the next messages into a batch: the straight-on cost is known, and
-    /// the last batch paid, or the gap after a losing one has passed.
-    fn collect(&self) -> bool {
-        self.straight_ns > 0.0 && (self.pays() || self.until_trial == 0)
+    /// Whether to collect the next messages into a batch at `now`: the straight-on cost is
+    /// known, and the last batch paid, or the gap after a losing one has passed.
+    fn collect(&self, now: Instant) -> bool {
+        self.straight_ns > 0.0 && (self.pays() || now >= self.next_trial)
     }
 }
 
@@ -1321,8 +1321,8 @@ mod tests {
             let peaks = load.stages.map(|s| s.batch_peak);
             let ingest = peaks[0];
             // A paced stream (a flush per sample) is taken one sample at a time; a backlog of
-            // 100 per wake-up shows as such: 100 gone straight on (batches are tried only after
-            // MIN_TRIAL_GAP messages) or batches bounded by the capacity.
+            // 100 per wake-up shows as such: 100 gone straight on (batches are tried only
+            // MIN_TRIAL_GAP into the run) or batches bounded by the capacity.
             let want = if flush_every == 1 { 1 } else { 100 };
             assert_eq!(
                 ingest, want,
@@ -1428,42 +1428,51 @@ mod tests {
 
     #[test]
     fn batches_are_collected_only_while_they_pay() {
-        let us = std::time::Duration::from_micros;
-        let mut costs = FanOutCosts::default();
-        assert!(!costs.collect(), "the straight-on cost is measured first");
+        let us = Duration::from_micros;
+        let t0 = Instant::now();
+        let mut costs = FanOutCosts::new(t0);
+        let later = t0 + MIN_TRIAL_GAP;
+        assert!(
+            !costs.collect(later),
+            "the straight-on cost is measured first"
+        );
         assert!(
             costs.time_this() && !costs.time_this(),
             "one message in 16 is timed"
         );
         costs.straight(us(2));
-        assert!(!costs.collect());
-        costs.went_straight(MIN_TRIAL_GAP);
-        assert!(costs.collect(), "then a batch is tried");
+        assert!(!costs.collect(later - us(1)));
+        assert!(costs.collect(later), "then a batch is tried");
+        // A preempted reading moves the mean by at most COST_WEIGHT of it.
+        costs.straight(Duration::from_millis(5));
+        assert!(
+            (costs.straight_ns - 2250.0).abs() < 1e-9,
+            "{}",
+            costs.straight_ns
+        );
         // A batch at 1 µs per message pays: batches go on.
-        costs.fanned(1000, us(1000));
-        assert!(costs.collect());
-        // One at 3 µs per message loses: straight on for MIN_TRIAL_GAP messages.
-        costs.fanned(1000, us(3000));
-        assert!(!costs.collect());
-        costs.went_straight(MIN_TRIAL_GAP - 1);
-        assert!(!costs.collect());
-        costs.went_straight(1);
-        assert!(costs.collect(), "tried again after the gap");
+        costs.fanned(1000, us(1000), later);
+        assert!(costs.collect(later));
+        // One at 3 µs per message loses: straight on for MIN_TRIAL_GAP.
+        costs.fanned(1000, us(3000), later);
+        assert!(!costs.collect(later + MIN_TRIAL_GAP - us(1)));
+        assert!(
+            costs.collect(later + MIN_TRIAL_GAP),
+            "tried again after the gap"
+        );
         // Each loss doubles the gap, up to MAX_TRIAL_GAP.
-        let mut gap = MIN_TRIAL_GAP;
+        let (mut now, mut gap) = (later + MIN_TRIAL_GAP, MIN_TRIAL_GAP);
         for _ in 0..10 {
-            costs.fanned(1000, us(3000));
             gap = (gap * 2).min(MAX_TRIAL_GAP);
-            costs.went_straight(gap - 1);
-            assert!(!costs.collect(), "gap {gap}");
-            costs.went_straight(1);
-            assert!(costs.collect(), "gap {gap}");
+            costs.fanned(1000, us(3000), now);
+            assert!(!costs.collect(now + gap - us(1)), "gap {gap:?}");
+            now += gap;
+            assert!(costs.collect(now), "gap {gap:?}");
         }
         assert_eq!(gap, MAX_TRIAL_GAP);
         // A win resets the gap.
-        costs.fanned(1000, us(1000));
-        costs.fanned(1000, us(3000));
-        costs.went_straight(MIN_TRIAL_GAP);
-        assert!(costs.collect());
+        costs.fanned(1000, us(1000), now);
+        costs.fanned(1000, us(3000), now);
+        assert!(costs.collect(now + MIN_TRIAL_GAP));
     }
 }
