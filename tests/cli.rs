@@ -156,22 +156,7 @@ fn align_rejects_a_malformed_row_naming_its_line() {
 #[test]
 fn align_on_several_threads_is_bit_identical_and_names_a_late_bad_line() {
     let dir = temp_dir("threads");
-    let st = sins_align()
-        .args([
-            "simulate",
-            "--scenario",
-            "sway",
-            "--duration",
-            "90",
-            "--rate",
-            "400",
-        ])
-        .arg("--out")
-        .arg(&dir)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let imu = dir.join("imu.csv");
+    let imu = simulated_with(&dir, &["--duration", "90", "--rate", "400"]);
     let text = std::fs::read_to_string(&imu).unwrap();
     assert!(
         text.len() > 4 << 20,
@@ -276,15 +261,15 @@ fn compare_prints_the_table_and_draws_the_plot() {
 /// `sins-align simulate --scenario sway --duration 30` into `dir`: DIR/imu.csv (its comment
 /// carries the site, 34° and 0 m, and the rate).
 fn simulated(dir: &std::path::Path) -> PathBuf {
+    simulated_with(dir, &["--duration", "30"])
+}
+
+/// `simulate --scenario sway` with `args` into `dir`; the IMU CSV's path.
+fn simulated_with(dir: &std::path::Path, args: &[&str]) -> PathBuf {
     let st = sins_align()
-        .args([
-            "simulate",
-            "--scenario",
-            "sway",
-            "--duration",
-            "30",
-            "--out",
-        ])
+        .args(["simulate", "--scenario", "sway"])
+        .args(args)
+        .arg("--out")
         .arg(dir)
         .status()
         .unwrap();
