@@ -11,9 +11,6 @@
 //! (docs/alignment.md §6.6).
 
 use nalgebra::{DMatrix, DVector};
-use rustfft::num_complex::Complex;
-use rustfft::{Fft, FftPlanner};
-use std::sync::Arc;
 
 /// A line is kept when its amplitude exceeds this many standard errors of an amplitude estimate:
 /// a false detection at 5σ has a probability below 1e-5 per candidate.
@@ -126,10 +123,6 @@ pub fn identify(
         .map(|k| w_lo + step * k as f64)
         .take_while(|&w| w <= w_hi)
         .collect();
-    // The grid is the bins `first..` of a DFT of the window zero-padded to PADDING times its
-    // span (ω_m = m·step, m = MIN_CYCLES·PADDING + k): an FFT gives the whole periodogram.
-    let first = (MIN_CYCLES * PADDING) as usize;
-    let fft = FftPlanner::new().plan_fft_forward(PADDING as usize * (n - 1));
     let mut omegas: Vec<f64> = Vec::new();
     let (_, mut residual) = solve(&design(t, trend, &omegas), &zv)?;
     let mut residual_var = residual.norm_squared() / (n - m) as f64;
@@ -137,7 +130,17 @@ pub fn identify(
     while omegas.len() < max_lines && grid.len() >= 3 {
         // The largest peak of the residual's periodogram (the phasor e^{iωkΔ} turned by a fixed
         // rotation on the uniform grid), refined by a parabola through the grid.
-        let p = periodogram(&residual, first, grid.len(), &fft);
+        let power = |w: f64| {
+            let (rs, rc) = (w * dt).sin_cos();
+            let (mut pc, mut ps, mut c, mut s) = (1.0, 0.0, 0.0, 0.0);
+            for r in residual.iter() {
+                c += r * pc;
+                s += r * ps;
+                (pc, ps) = (pc * rc - ps * rs, ps * rc + pc * rs);
+            }
+            c * c + s * s
+        };
+        let p: Vec<f64> = grid.iter().map(|&w| power(w)).collect();
         let best = (0..p.len()).fold(0, |b, k| if p[k] > p[b] { k } else { b });
         let mut w = grid[best];
         if best > 0 && best + 1 < p.len() {
@@ -187,26 +190,6 @@ pub fn identify(
     })
 }
 
-/// |Σ_j r_j e^{−iω_m jΔ}|² at the bins `first..first + len` of `fft` (of the residual
-/// zero-padded to the FFT's length).
-fn periodogram(
-    residual: &DVector<f64>,
-    first: usize,
-    len: usize,
-    fft: &Arc<dyn Fft<f64>>,
-) -> Vec<f64> {
-    let mut buf = vec![Complex::new(0.0, 0.0); fft.len()];
-    for (b, &r) in buf.iter_mut().zip(residual.iter()) {
-        b.re = r;
-    }
-    fft.process(&mut buf);
-    buf.iter()
-        .skip(first)
-        .take(len)
-        .map(|c| c.norm_sqr())
-        .collect()
-}
-
 /// Joint fit of the trend and the lines, frequencies included (Gauss–Newton from `omegas`, which it
 /// refines): the linear coefficients, the diagonal of (JᵀJ)⁻¹ for each frequency and the residual.
 fn gauss_newton(
@@ -249,36 +232,6 @@ fn gauss_newton(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_fft_periodogram_is_the_direct_sum_on_the_grid() {
-        let n = 301;
-        let dt = 1.0;
-        let span = (n - 1) as f64 * dt;
-        let step = std::f64::consts::TAU / (PADDING * span);
-        let r = DVector::from_fn(n, |j, _| ((j * 7919) % 113) as f64 / 113.0 - 0.5);
-        let first = (MIN_CYCLES * PADDING) as usize;
-        assert_eq!(
-            first as f64,
-            MIN_CYCLES * PADDING,
-            "the band starts on a bin"
-        );
-        let fft = FftPlanner::new().plan_fft_forward(PADDING as usize * (n - 1));
-        let len = 2 * (n - 1) - first;
-        let p = periodogram(&r, first, len, &fft);
-        for (k, got) in p.iter().enumerate() {
-            let w = (first + k) as f64 * step;
-            let (c, s) = r.iter().enumerate().fold((0.0, 0.0), |(c, s), (j, &x)| {
-                let (sn, cs) = (w * j as f64 * dt).sin_cos();
-                (c + x * cs, s + x * sn)
-            });
-            let want = c * c + s * s;
-            assert!(
-                (got - want).abs() <= 1e-9 * (1.0 + want),
-                "bin {k}: {got} vs {want}"
-            );
-        }
-    }
 
     /// Trend columns 1, t, t², t³.
     fn cubic(t: &[f64]) -> DMatrix<f64> {
