@@ -51,10 +51,9 @@ type VecA = SVector<f64, MAX_AR_ORDER>;
 #[derive(Debug, Clone, PartialEq)]
 pub struct ColouredFilter {
     n: usize,
-    /// The largest order of the noise model (the order itself when not `selecting`).
+    /// The largest order of the noise model; the order used is selected from the data (BIC over
+    /// 0..=`order`).
     order: usize,
-    /// Whether the order is selected from the data (BIC over 0..=`order`) or fixed at `order`.
-    selecting: bool,
     /// Prior information 1/σ0² per parameter, used only while the data leave X undetermined.
     prior: [f64; MAX_PARAMS],
     /// The previous update's measurement and regressor (the differencing's reference).
@@ -115,7 +114,6 @@ impl ColouredFilter {
         ColouredFilter {
             n,
             order: order.min(MAX_AR_ORDER),
-            selecting: true,
             prior,
             prev: None,
             t_first: None,
@@ -134,15 +132,6 @@ impl ColouredFilter {
             a_by_order: [VecA::zeros(); MAX_LAGS],
             lambda: 0.0,
             p,
-        }
-    }
-
-    /// As [`ColouredFilter::new`] with the noise model's order fixed at `order` instead of
-    /// selected from the data (the law before the selection, docs/akf.md §6).
-    pub fn with_fixed_order(n: usize, p0_sigma: &[f64; MAX_PARAMS], order: usize) -> Self {
-        ColouredFilter {
-            selecting: false,
-            ..Self::new(n, p0_sigma, order)
         }
     }
 
@@ -314,10 +303,10 @@ impl ColouredFilter {
     }
 
     /// Whether the AR fit has started: the lagged sums have degrees of freedom beyond the model and
-    /// the smallest AR model that may be fitted (AR(1) when selecting, else the fixed order). Never
+    /// the smallest AR model that may be fitted (AR(1)). Never
     /// for a white model (largest order 0), whose sums equal the early ones.
     fn ar_started(&self) -> bool {
-        self.order > 0 && self.order_fits(if self.selecting { 1 } else { self.order })
+        self.order > 0 && self.order_fits(1)
     }
 
     /// Whether order `p` may be fitted: the lagged sums have degrees of freedom beyond the model
@@ -407,8 +396,8 @@ impl ColouredFilter {
         Some((a, x, cov, sw))
     }
 
-    /// One alternation per candidate order 0..=p_max (each warm-started at its own previous â; only
-    /// the fixed order when not selecting), then the order of least Bayesian information criterion
+    /// One alternation per candidate order 0..=p_max (each warm-started at its own previous â),
+    /// then the order of least Bayesian information criterion
     /// BIC(p) = N ln(Σw²/N) + p ln N over the N lagged terms: the order is identified from the
     /// data (a sway line adds a resonance only where the data show it), not configured. X̂, its
     /// covariance and Λ are those of that order.
@@ -420,8 +409,7 @@ impl ColouredFilter {
         let count = self.count as f64;
         let floor = self.rounding();
         let mut best: Option<(f64, usize, VecA, VecX, MatX, f64)> = None;
-        let first = if self.selecting { 0 } else { self.order };
-        for p in first..=self.order {
+        for p in 0..=self.order {
             if !self.order_fits(p) {
                 break;
             }

@@ -39,11 +39,13 @@ pub enum NoiseLaw {
         /// Lower bound of R̂, (unit of the measurement)².
         r_min: f64,
     },
-    /// The joint extended Kalman filter of the model and of an AR(`order`) model of the differenced
-    /// measurement's coloured noise, Λ its recursively estimated innovation variance; run by
-    /// [`super::coloured::ColouredFilter`], not by [`AxisFilter`].
+    /// The joint extended Kalman filter of the model and of an AR model of the differenced
+    /// measurement's coloured noise, its order selected from the data up to `order`, Λ its
+    /// recursively estimated innovation variance; run by [`super::coloured::ColouredFilter`], not
+    /// by [`AxisFilter`].
     Coloured {
-        /// Order p of the AR noise model, 0–4 (0: the differenced noise taken as white).
+        /// Largest order p of the AR noise model, 0–[`super::coloured::MAX_AR_ORDER`] (0: the
+        /// differenced noise taken as white).
         order: usize,
     },
 }
