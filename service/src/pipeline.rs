@@ -396,14 +396,9 @@ impl InlineStages {
             axes,
             solve,
         } = self;
-        let mut sink_failed = false;
-        mechanise
-            .step(msg, &mut |m| {
-                axes.step(m, &mut |i| {
-                    solve.step(i, &mut |o| put(sink, load, o, &mut sink_failed))
-                })
-            })
-            .map_err(|e| failure(sink_failed, e))
+        let mut out = Downstream::new(sink, load);
+        let stepped = mechanise.step(msg, &mut |m| out.identify(axes, solve, m));
+        stepped.map_err(|e| out.failure(e))
     }
 
     /// One mechanised message through the inline axes and the solve to `sink`.
@@ -413,12 +408,9 @@ impl InlineStages {
         sink: &mut K,
         load: &Load,
     ) -> Result<(), Failure> {
-        let InlineStages { axes, solve, .. } = self;
-        let mut sink_failed = false;
-        axes.step(msg, &mut |i| {
-            solve.step(i, &mut |o| put(sink, load, o, &mut sink_failed))
-        })
-        .map_err(|e| failure(sink_failed, e))
+        let mut out = Downstream::new(sink, load);
+        let stepped = out.identify(&mut self.axes, &mut self.solve, msg);
+        stepped.map_err(|e| out.failure(e))
     }
 
     /// One identified message through the solve to `sink`.
@@ -428,23 +420,62 @@ impl InlineStages {
         sink: &mut K,
         load: &Load,
     ) -> Result<(), Failure> {
-        let mut sink_failed = false;
-        self.solve
-            .step(msg, &mut |o| put(sink, load, o, &mut sink_failed))
-            .map_err(|e| failure(sink_failed, e))
+        let mut out = Downstream::new(sink, load);
+        let stepped = out.solve(&mut self.solve, msg);
+        stepped.map_err(|e| out.failure(e))
     }
 }
 
-/// Hands one output to the sink (a status with the pipeline's load); marks a sink failure.
-fn put<K: Sink>(sink: &mut K, load: &Load, o: Output, failed: &mut bool) -> anyhow::Result<()> {
-    if matches!(o, Msg::Status(_)) {
-        sink.load(load);
-    }
-    sink.put(o).inspect_err(|_| *failed = true)
+/// The stages after mechanisation, chained to the sink, and whether the sink is what failed.
+struct Downstream<'a, K> {
+    sink: &'a mut K,
+    load: &'a Load,
+    sink_failed: bool,
 }
 
-fn failure(sink_failed: bool, e: anyhow::Error) -> Failure {
-    (if sink_failed { "publish" } else { "alignment" }, e)
+impl<'a, K: Sink> Downstream<'a, K> {
+    fn new(sink: &'a mut K, load: &'a Load) -> Self {
+        Downstream {
+            sink,
+            load,
+            sink_failed: false,
+        }
+    }
+
+    /// One mechanised message through `axes` and `solve` to the sink.
+    fn identify(
+        &mut self,
+        axes: &mut InlineAxes,
+        solve: &mut Solve,
+        msg: Msg<Mechanised>,
+    ) -> anyhow::Result<()> {
+        axes.step(msg, &mut |i| self.solve(solve, i))
+    }
+
+    /// One identified message through `solve` to the sink.
+    fn solve(&mut self, solve: &mut Solve, msg: Msg<Identified>) -> anyhow::Result<()> {
+        solve.step(msg, &mut |o| self.put(o))
+    }
+
+    /// Hands one output to the sink (a status with the pipeline's load).
+    fn put(&mut self, o: Output) -> anyhow::Result<()> {
+        if matches!(o, Msg::Status(_)) {
+            self.sink.load(self.load);
+        }
+        self.sink.put(o).inspect_err(|_| self.sink_failed = true)
+    }
+
+    /// The failing stage of `e`: `publish` if the sink failed, else `alignment`.
+    fn failure(&self, e: anyhow::Error) -> Failure {
+        (
+            if self.sink_failed {
+                "publish"
+            } else {
+                "alignment"
+            },
+            e,
+        )
+    }
 }
 
 impl<K: Sink> Inline<K> {
