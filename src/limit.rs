@@ -100,9 +100,12 @@ pub fn bias_sigma(earth: &Earth, gyro: f64, accel: f64, c_b_to_n: &Matrix3<f64>)
         a2 * tan_l,
         k * k + a2 * tan_l * tan_l,
     );
+    // Only the diagonal of J·cov_φ·Jᵀ: row i of J against cov_φ·(row i of J)ᵀ.
     let jacobian = euler_jacobian(c_b_to_n);
-    let cov = jacobian * cov_phi * jacobian.transpose();
-    Vector3::from_fn(|i, _| cov[(i, i)].max(0.0).sqrt())
+    Vector3::from_fn(|i, _| {
+        let row = jacobian.row(i).transpose();
+        row.dot(&(cov_phi * row)).max(0.0).sqrt()
+    })
 }
 
 /// The linearised map from a misalignment φ (rad, in n; C_b^{n'} = (I − φ×) C_b^n) to the

@@ -502,8 +502,9 @@ mod staged {
         /// Formatted rows waiting to be written in order, by index (text from `from` on).
         formatted: BTreeMap<usize, (Vec<u8>, usize)>,
         next_write: usize,
-        /// Buffers of chunks parsed and of rows written, for the next ones.
+        /// Buffers of chunks parsed, of lines formatted and of rows written, for the next ones.
         spare_chunks: Vec<Vec<u8>>,
+        spare_lines: Vec<Vec<Line>>,
         spare_rows: Vec<Vec<u8>>,
         /// The first failure; every thread stops.
         failed: Option<anyhow::Error>,
@@ -556,8 +557,9 @@ mod staged {
         // The reader and the number of chunks it has read.
         let reader = Mutex::new((csv, 0));
         // The sequential part: records of a parsed chunk, in order, then the method on each.
+        let mut records = Vec::new();
         let align = Mutex::new(|parsed, lines: &mut Vec<Line>| -> anyhow::Result<()> {
-            let mut records = Vec::new();
+            records.clear();
             let read = intervals.records(parsed, &mut records);
             for record in &records {
                 alignment.record(record, &mut |line| {
@@ -579,6 +581,7 @@ mod staged {
             formatted: BTreeMap::new(),
             next_write: 0,
             spare_chunks: Vec::new(),
+            spare_lines: Vec::new(),
             spare_rows: Vec::new(),
             failed: None,
         });
@@ -623,7 +626,7 @@ mod staged {
                     }
                 }
                 Task::Align(k, parsed) => {
-                    let mut lines = Vec::new();
+                    let mut lines = lock(&board).spare_lines.pop().unwrap_or_default();
                     let result = (*lock(&align))(parsed, &mut lines);
                     let mut b = lock(&board);
                     b.aligning = false;
@@ -632,14 +635,19 @@ mod staged {
                         b.to_format.push((k, lines));
                     } else {
                         b.formatted.insert(k, (Vec::new(), 0));
+                        b.spare_lines.push(lines);
                     }
                     drop(b);
                     result.and_then(|()| write_ready(&board, &output))
                 }
-                Task::Format(k, lines) => {
+                Task::Format(k, mut lines) => {
                     let text = lock(&board).spare_rows.pop().unwrap_or_default();
                     format(text, &lines, frame).and_then(|text| {
-                        lock(&board).formatted.insert(k, (text, header));
+                        lines.clear();
+                        let mut b = lock(&board);
+                        b.formatted.insert(k, (text, header));
+                        b.spare_lines.push(lines);
+                        drop(b);
                         write_ready(&board, &output)
                     })
                 }

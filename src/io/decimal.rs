@@ -1,11 +1,12 @@
 //! Floats as text, fast: the form of `format!("{v}")` (Rust's `Display` for `f64`: the shortest
 //! decimal that reads back to the same bits, never an exponent, no trailing `.0`), from the
-//! shortest digits that [`ryu`] finds two to three times faster than `Display`'s own algorithm
-//! (for the magnitudes ryu writes without an exponent; the rest goes to `Display`).
-//! The attitude CSV writes 13 floats per row for every IMU sample, so this is most of the offline
+//! shortest digits that [`zmij`] (the Żmij algorithm) finds about three times faster than
+//! `Display`'s own algorithm and a third faster than ryu on an attitude row's values (for the
+//! magnitudes zmij writes without an exponent; the rest goes to `Display`).
+//! The attitude CSV writes 12 floats per row for every IMU sample, so this is most of the offline
 //! tool's formatting time (BENCHMARKS.md).
 //!
-//! The two differ only where two shortest decimals are exactly equally near the float: ryu takes
+//! The two differ only where two shortest decimals are exactly equally near the float: zmij takes
 //! the even one, `Display` the one further from zero. Such a tie needs a float whose exact value
 //! ends one digit beyond its shortest form, i.e. a mantissa ending in dozens of zero bits (random
 //! bit patterns show it in about 2 of 10⁴ values, mostly above 10¹⁰); computed times, angles,
@@ -16,15 +17,26 @@ use std::io::Write;
 /// Writes `v` to `w` as `write!(w, "{v}")` would (see the module's note on ties).
 pub fn write_f64<W: Write + ?Sized>(w: &mut W, v: f64) -> std::io::Result<()> {
     if v.is_finite() {
-        let mut digits = ryu::Buffer::new();
+        let mut digits = zmij::Buffer::new();
         let text = digits.format_finite(v).as_bytes();
-        // ryu's plain form (|v| from 1e-5 to 1e16) is Display's but for the `.0` of whole
+        // zmij's plain form (|v| from 1e-5 to 1e16) is Display's but for the `.0` of whole
         // numbers; its exponent form is left to Display itself (rare in an attitude row).
-        if !text.contains(&b'e') {
+        if is_plain(v, text) {
             return w.write_all(text.strip_suffix(b".0").unwrap_or(text));
         }
     }
     write!(w, "{v}")
+}
+
+/// Whether zmij's `text` of `v` is its plain form, not its exponent form. Well inside the plain
+/// range by magnitude it is, whatever the digits; near the range's ends only an exponent's
+/// `e` tells, and it sits within the last five bytes (`e-324` is the longest exponent). Both
+/// spare a scan of the whole text (`contains`: 4 % of the offline tool's time).
+fn is_plain(v: f64, text: &[u8]) -> bool {
+    let magnitude = v.abs();
+    (2e-5..5e15).contains(&magnitude)
+        || magnitude == 0.0
+        || !text[text.len().saturating_sub(5)..].contains(&b'e')
 }
 
 #[cfg(test)]

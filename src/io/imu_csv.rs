@@ -131,7 +131,7 @@ impl Layout {
     /// One line after the header: `None` for a blank line or a comment, else its row or the
     /// syntax error naming line `line_no` (and the column).
     fn parse_line(&self, line_no: usize, line: &str) -> Option<Result<Row, FormatError>> {
-        let trimmed = line.trim();
+        let trimmed = trim(line);
         if trimmed.is_empty() || trimmed.starts_with('#') {
             return None;
         }
@@ -149,7 +149,7 @@ impl Layout {
                 .map_or(bytes.len(), |i| start + i);
             for (k, &i) in self.index.iter().enumerate() {
                 if i == fields {
-                    cells[k] = trimmed[start..end].trim();
+                    cells[k] = trim(&trimmed[start..end]);
                 }
             }
             fields += 1;
@@ -185,6 +185,17 @@ impl Layout {
             .convention
             .convert([v[1], v[2], v[3]], [v[4], v[5], v[6]]);
         Some(Ok((line_no, t_ns, gyro, accel)))
+    }
+}
+
+/// `text` without leading and trailing whitespace, as [`str::trim`] gives it; a cell that
+/// starts and ends in a printable ASCII byte, as nearly every one does, is taken as it is
+/// without decoding its ends as chars.
+fn trim(text: &str) -> &str {
+    let bytes = text.as_bytes();
+    match (bytes.first(), bytes.last()) {
+        (Some(a), Some(b)) if a.is_ascii_graphic() && b.is_ascii_graphic() => text,
+        _ => text.trim(),
     }
 }
 
@@ -603,6 +614,21 @@ mod tests {
 
     fn read(text: &str) -> Result<Vec<ImuRecord>, IoError> {
         ImuCsvReader::new(text.as_bytes())?.collect()
+    }
+
+    #[test]
+    fn trims_as_str_trim_does() {
+        let pieces = [
+            "", "1.5", " ", "\t", "\u{a0}", "\u{2003}", "é", "#", "-", "\r",
+        ];
+        for a in pieces {
+            for b in pieces {
+                for c in pieces {
+                    let text = format!("{a}{b}{c}");
+                    assert_eq!(trim(&text), text.trim(), "{text:?}");
+                }
+            }
+        }
     }
 
     #[test]
