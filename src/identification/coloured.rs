@@ -19,20 +19,24 @@
 //! whatever the length — so that at every update X is re-solved exactly for the current â
 //! (generalised least squares), and â from the residual autocovariances at that X̂: the joint
 //! least squares of the bilinear model by one alternation per update, warm-started. Λ is the
-//! whitened residuals' variance; the covariance of X̂ is Λ·(Σ c_i c_j M_ij)⁻¹. No noise statistic
-//! is configured.
+//! whitened residuals' variance; the covariance of X̂ is Λ·(Σ c_i c_j M_ij)⁻¹, honest when the
+//! selected AR model whitens the residuals (a sway line it leaves out counts in Λ as white noise
+//! at every frequency while it moves X̂ far less, so the largest order bounds how honest σ is,
+//! docs/akf.md §9). The orders compete over the terms they share (those whose lags exist for the
+//! largest order); the selected order is then estimated over all of its own terms. No noise
+//! statistic is configured.
 
 // Index loops mirror the sums over lags and the matrix equations.
 #![allow(clippy::needless_range_loop)]
 
 use super::basis::MAX_PARAMS;
 use super::filter::AxisSnapshot;
-use nalgebra::{linalg::Schur, Complex, SMatrix, SVector};
+use nalgebra::{linalg::Schur, Complex, DMatrix, SMatrix, SVector};
 
 type Complex64 = Complex<f64>;
 
 /// Highest order of the noise model.
-pub const MAX_AR_ORDER: usize = 8;
+pub const MAX_AR_ORDER: usize = 16;
 /// Multiples of ε·Σ Δz² below which a residual sum is rounding (the sums cancel to that level).
 const ROUNDING_EPS: f64 = 16.0;
 /// Iterations allowed to the Schur decomposition of the AR companion matrix (it converges in a few
@@ -45,6 +49,18 @@ type MatX = SMatrix<f64, MAX_PARAMS, MAX_PARAMS>;
 type VecX = SVector<f64, MAX_PARAMS>;
 type MatA = SMatrix<f64, MAX_AR_ORDER, MAX_AR_ORDER>;
 type VecA = SVector<f64, MAX_AR_ORDER>;
+
+/// Which lagged terms an order's sums run over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Terms {
+    /// Those whose lags exist for the largest order (k > p_max): the same for every order, so
+    /// that their information criteria compare.
+    Common,
+    /// Those whose lags exist for this order p (k > p): the common terms and the first p_max − p
+    /// differences before them. The selected order is estimated over these, so that a large
+    /// p_max does not cost the low orders their first differences.
+    Own,
+}
 
 /// One axis's joint identification of the parameters X (n ≤ [`MAX_PARAMS`]) and the AR(p)
 /// coefficients a (p ≤ [`MAX_AR_ORDER`]) of the differenced measurement's noise.
@@ -67,6 +83,9 @@ pub struct ColouredFilter {
     past: [(f64, [f64; MAX_PARAMS]); MAX_AR_ORDER],
     /// How many of `past` hold data.
     filled: usize,
+    /// The first p_max differences (Δz, ΔH), oldest first: the lags of the terms that only the
+    /// orders below p_max have ([`Terms::Own`]).
+    first: [(f64, [f64; MAX_PARAMS]); MAX_AR_ORDER],
     /// M_ij = Σ_k ΔH_{k−i}ᵀ ΔH_{k−j}.
     m: [[MatX; MAX_LAGS]; MAX_LAGS],
     /// N_ij = Σ_k ΔH_{k−i}ᵀ Δz_{k−j}.
@@ -121,6 +140,7 @@ impl ColouredFilter {
             dt: 0.0,
             past: [(0.0, [0.0; MAX_PARAMS]); MAX_AR_ORDER],
             filled: 0,
+            first: [(0.0, [0.0; MAX_PARAMS]); MAX_AR_ORDER],
             m: [[MatX::zeros(); MAX_LAGS]; MAX_LAGS],
             nv: [[VecX::zeros(); MAX_LAGS]; MAX_LAGS],
             s: [[0.0; MAX_LAGS]; MAX_LAGS],
@@ -178,6 +198,9 @@ impl ColouredFilter {
         if !self.ar_started() {
             self.solve_early();
         }
+        if self.filled < p {
+            self.first[self.filled] = (dz, dh);
+        }
         if p > 0 {
             self.past.copy_within(0..p - 1, 1);
             self.past[0] = (dz, dh);
@@ -196,7 +219,7 @@ impl ColouredFilter {
 
     /// X̂ and its relative covariance for the whitening filter `c` of order `p` (generalised least
     /// squares); `None` if singular.
-    fn solve_x(&self, c: &[f64; MAX_LAGS], p: usize) -> Option<(VecX, MatX)> {
+    fn solve_x(&self, c: &[f64; MAX_LAGS], p: usize, terms: Terms) -> Option<(VecX, MatX)> {
         let n = self.n;
         let mut g = MatX::zeros();
         let mut r = VecX::zeros();
@@ -205,6 +228,17 @@ impl ColouredFilter {
                 g += self.m[i][j] * (c[i] * c[j]);
                 r += self.nv[i][j] * (c[i] * c[j]);
             }
+        }
+        for k in self.own_terms(p, terms) {
+            // The whitened regressor and measurement of term k, from its stored lags.
+            let (mut gk, mut yk) = (VecX::zeros(), 0.0);
+            for j in 0..=p {
+                let (dz, dh) = &self.first[k - j - 1];
+                gk += VecX::from(*dh) * c[j];
+                yk += c[j] * dz;
+            }
+            g += gk * gk.transpose();
+            r += gk * yk;
         }
         for j in n..MAX_PARAMS {
             // Inactive parameters: an identity block keeps the padded system regular.
@@ -239,19 +273,17 @@ impl ColouredFilter {
         if a.iter().all(|&v| v == 0.0) {
             return a;
         }
-        // Companion matrix of z^p − a_1 z^{p−1} − … − a_p (its eigenvalues are the poles).
-        let mut comp = MatA::zeros();
-        for j in 0..p {
-            comp[(0, j)] = a[j];
-        }
-        for j in 1..p {
-            comp[(j, j - 1)] = 1.0;
-        }
+        // Companion matrix of z^p − a_1 z^{p−1} − … − a_p (its eigenvalues are the poles), of
+        // the order's own size: the decomposition is the costliest step of an update.
+        let comp = DMatrix::from_fn(p, p, |r, c| match r {
+            0 => a[c],
+            r if c + 1 == r => 1.0,
+            _ => 0.0,
+        });
         // Bounded iterations; a companion whose poles do not converge is not used (white noise).
         let Some(schur) = Schur::try_new(comp, f64::EPSILON, SCHUR_MAX_ITERATIONS) else {
             return VecA::zeros();
         };
-        // The padding adds poles at 0, which are never moved and only shift the coefficients.
         let poles = schur.complex_eigenvalues();
         let one = Complex64::new(1.0, 0.0);
         if poles.iter().all(|z| (one - z).norm() >= d_min) {
@@ -336,19 +368,40 @@ impl ColouredFilter {
         }
     }
 
-    /// Residual autocovariance R_ij = Σ u_{k−i} u_{k−j} at `x`.
-    fn residual_cov(&self, x: &VecX, i: usize, j: usize) -> f64 {
+    /// The difference indices k (1-based) of the terms that order `p` has beyond the common ones
+    /// (none for [`Terms::Common`]): k = p + 1..=p_max, whose lags are all among the first p_max
+    /// differences.
+    fn own_terms(&self, p: usize, terms: Terms) -> std::ops::Range<usize> {
+        match terms {
+            Terms::Own if self.count > 0 => p + 1..self.order + 1,
+            _ => 0..0,
+        }
+    }
+
+    /// Terms in the sums of order `p`.
+    fn terms(&self, p: usize, terms: Terms) -> u64 {
+        self.count + self.own_terms(p, terms).count() as u64
+    }
+
+    /// Residual autocovariance R_ij = Σ u_{k−i} u_{k−j} at `x` over the terms of order `p`.
+    fn residual_cov(&self, x: &VecX, i: usize, j: usize, p: usize, terms: Terms) -> f64 {
+        let u = |m: usize| {
+            let (dz, dh) = &self.first[m - 1];
+            dz - VecX::from(*dh).dot(x)
+        };
+        let own: f64 = self.own_terms(p, terms).map(|k| u(k - i) * u(k - j)).sum();
         self.s[i][j] - x.dot(&self.nv[i][j]) - x.dot(&self.nv[j][i])
             + (x.transpose() * self.m[i][j] * x)[0]
+            + own
     }
 
     /// Σ w² = Σ_ij c_i c_j R_ij, the whitened residuals' sum of squares at `x` and the whitening
     /// filter `c` of order `p`.
-    fn whitened_sum(&self, x: &VecX, c: &[f64; MAX_LAGS], p: usize) -> f64 {
+    fn whitened_sum(&self, x: &VecX, c: &[f64; MAX_LAGS], p: usize, terms: Terms) -> f64 {
         let mut sw = 0.0;
         for i in 0..=p {
             for j in 0..=p {
-                sw += c[i] * c[j] * self.residual_cov(x, i, j);
+                sw += c[i] * c[j] * self.residual_cov(x, i, j, p, terms);
             }
         }
         sw
@@ -361,17 +414,17 @@ impl ColouredFilter {
 
     /// One alternation for the AR(`p`) model warm-started at `a`: X̂ at `a`, â at that X̂, X̂ again
     /// at the new â. Returns â, X̂, its relative covariance and the whitened sum of squares.
-    fn alternate(&self, a: VecA, p: usize) -> Option<(VecA, VecX, MatX, f64)> {
-        let (mut x, mut cov) = self.solve_x(&Self::c(&a, p), p)?;
+    fn alternate(&self, a: VecA, p: usize, terms: Terms) -> Option<(VecA, VecX, MatX, f64)> {
+        let (mut x, mut cov) = self.solve_x(&Self::c(&a, p), p, terms)?;
         let mut a = a;
         if p > 0 {
             let mut u = MatA::identity();
             let mut v = VecA::zeros();
             for i in 0..p {
                 for j in 0..p {
-                    u[(i, j)] = self.residual_cov(&x, i + 1, j + 1);
+                    u[(i, j)] = self.residual_cov(&x, i + 1, j + 1, p, terms);
                 }
-                v[i] = self.residual_cov(&x, 0, i + 1);
+                v[i] = self.residual_cov(&x, 0, i + 1, p, terms);
             }
             // Residuals at the rounding of the sums (noise-free data): nothing to model.
             let fit = if (0..p).all(|i| u[(i, i)] > self.rounding()) {
@@ -381,16 +434,16 @@ impl ColouredFilter {
             };
             if let Some(fit) = fit.filter(|f| f.iter().all(|v| v.is_finite())) {
                 a = self.bounded_dc_gain(self.within_span(fit, p), p);
-                (x, cov) = self.solve_x(&Self::c(&a, p), p)?;
+                (x, cov) = self.solve_x(&Self::c(&a, p), p, terms)?;
             }
         }
-        let sw = self.whitened_sum(&x, &Self::c(&a, p), p);
+        let sw = self.whitened_sum(&x, &Self::c(&a, p), p, terms);
         if p > 0 && sw <= self.rounding() && a.iter().any(|&v| v != 0.0) {
             // The noise model predicts the residuals to the rounding of the sums: they are
             // deterministic (noise-free data), not noise, and belong to no noise model.
             let white = Self::c(&VecA::zeros(), p);
-            let (x, cov) = self.solve_x(&white, p)?;
-            let sw = self.whitened_sum(&x, &white, p);
+            let (x, cov) = self.solve_x(&white, p, terms)?;
+            let sw = self.whitened_sum(&x, &white, p, terms);
             return Some((VecA::zeros(), x, cov, sw));
         }
         Some((a, x, cov, sw))
@@ -413,7 +466,7 @@ impl ColouredFilter {
             if !self.order_fits(p) {
                 break;
             }
-            let Some((a, x, cov, sw)) = self.alternate(self.a_by_order[p], p) else {
+            let Some((a, x, cov, sw)) = self.alternate(self.a_by_order[p], p, Terms::Common) else {
                 continue;
             };
             self.a_by_order[p] = a;
@@ -425,11 +478,16 @@ impl ColouredFilter {
         let Some((_, p, a, x, cov, sw)) = best else {
             return;
         };
+        // The selected order over all of its own terms, warm-started at its common-terms fit.
+        let (a, x, cov, sw) = self.alternate(a, p, Terms::Own).unwrap_or((a, x, cov, sw));
         self.selected = p;
         self.a = a;
         self.x = x;
         self.p = cov;
-        let dof = self.count.saturating_sub((n + p) as u64).max(1) as f64;
+        let dof = self
+            .terms(p, Terms::Own)
+            .saturating_sub((n + p) as u64)
+            .max(1) as f64;
         self.lambda = sw.max(floor) / dof;
     }
 

@@ -45,7 +45,7 @@ pub struct AkfConfig {
     pub tn: f64,
     /// joint | innovation: the joint filter of the model and the coloured noise (docs/akf.md), or the running innovation variance in place of R (§6.2).
     pub law: AkfLaw,
-    /// joint law: largest order of the AR model of the differenced measurement's noise, 0-8 (0: white); the order used is selected from the data (BIC) at every update.
+    /// joint law: largest order of the AR model of the differenced measurement's noise, 0-16 (0: white); the order used is selected from the data (BIC) at every update.
     pub ar_order: usize,
     /// s, joint law: step of the differenced measurement (the AR model's sampling step; 0 = every epoch).
     pub interval_s: f64,
@@ -60,10 +60,13 @@ impl Default for AkfConfig {
         AkfConfig {
             tn: 600.0,
             law: AkfLaw::Joint,
-            // Up to four resonances (a pair of poles each) for the sway lines an axis sees, the
-            // order itself selected from the data (docs/akf.md §3): three linear sway lines and
-            // the tilt walk need seven poles, and a fixed AR(4) left their bias (§6).
-            ar_order: 8,
+            // Up to eight resonances (a pair of poles each) for the sway lines an axis sees, the
+            // order itself selected from the data (docs/akf.md §3): a sea state (up to three sinusoids
+            // of angular and of linear sway per axis, mixed by the attitude) puts more than four
+            // lines on an axis, and the lines the model leaves out both bias the cubic and make
+            // Λ, hence σ, too large (§9: the bound 8 left the heading's
+            // σ 2–3× too large over sea states).
+            ar_order: 16,
             // 5-15 samples per period of a 5-15 s mooring sway, so the AR poles stay off the unit circle.
             interval_s: 1.0,
             lambda0: 1.0,
