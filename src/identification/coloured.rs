@@ -31,7 +31,8 @@
 
 use super::basis::MAX_PARAMS;
 use super::filter::AxisSnapshot;
-use nalgebra::{linalg::Schur, Complex, DMatrix, SMatrix, SVector};
+use nalgebra::linalg::{Cholesky, Schur};
+use nalgebra::{Complex, Const, DMatrix, SMatrix, SVector};
 
 type Complex64 = Complex<f64>;
 
@@ -44,11 +45,19 @@ const ROUNDING_EPS: f64 = 16.0;
 const SCHUR_MAX_ITERATIONS: usize = 1000;
 /// Lags 0..=p.
 const MAX_LAGS: usize = MAX_AR_ORDER + 1;
+/// Entries of one lag's augmented difference y = [ΔH (first n); Δz].
+const MAX_DIM: usize = MAX_PARAMS + 1;
 
 type MatX = SMatrix<f64, MAX_PARAMS, MAX_PARAMS>;
+type CholX = Cholesky<f64, Const<MAX_PARAMS>>;
+/// One alternation's â, X̂, Cholesky factor of X̂'s relative information, whitened sum of squares
+/// and whitened cross-products ([`ColouredFilter::alternate`]).
+type Alternation = (VecA, VecX, CholX, f64, AugMat);
 type VecX = SVector<f64, MAX_PARAMS>;
-type MatA = SMatrix<f64, MAX_AR_ORDER, MAX_AR_ORDER>;
 type VecA = SVector<f64, MAX_AR_ORDER>;
+/// A sum of augmented cross-products y yᵀ: Σ ΔHᵀΔH in the first n rows and columns, Σ ΔHᵀΔz in
+/// column n, Σ Δz² at (n, n).
+type AugMat = [[f64; MAX_DIM]; MAX_DIM];
 
 /// Which lagged terms an order's sums run over.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -86,12 +95,11 @@ pub struct ColouredFilter {
     /// The first p_max differences (Δz, ΔH), oldest first: the lags of the terms that only the
     /// orders below p_max have ([`Terms::Own`]).
     first: [(f64, [f64; MAX_PARAMS]); MAX_AR_ORDER],
-    /// M_ij = Σ_k ΔH_{k−i}ᵀ ΔH_{k−j}.
-    m: [[MatX; MAX_LAGS]; MAX_LAGS],
-    /// N_ij = Σ_k ΔH_{k−i}ᵀ Δz_{k−j}.
-    nv: [[VecX; MAX_LAGS]; MAX_LAGS],
-    /// S_ij = Σ_k Δz_{k−i} Δz_{k−j}.
-    s: [[f64; MAX_LAGS]; MAX_LAGS],
+    /// The lagged cross-products of the augmented difference y = [ΔH (first n); Δz], one
+    /// (p_max + 1)² lag matrix per pair of its components a ≤ b: L_ab[i][j] = Σ_k y_{k−i,a} y_{k−j,b}
+    /// (M_ij, N_ij and S_ij = Σ_k Δz_{k−i} Δz_{k−j} entry by entry; L_ba = L_abᵀ). Pairs in the order
+    /// of [`Self::pairs`], each row-major; allocated once.
+    w: Vec<f64>,
     /// Terms in the sums.
     count: u64,
     /// Σ ΔH_kᵀ ΔH_k, Σ ΔH_kᵀ Δz_k, Σ Δz_k² and the count over every difference: until the AR fit
@@ -107,6 +115,10 @@ pub struct ColouredFilter {
     /// Each candidate order's latest â (index p: the first p entries), the warm start of its
     /// next alternation.
     a_by_order: [VecA; MAX_LAGS],
+    /// Each candidate order's whitened cross-products Σ_k g_k g_kᵀ over the common terms at its
+    /// latest â (g_k = Σ_j c_j y_{k−j}), kept up to date term by term: the first solve of its next
+    /// alternation.
+    whitened: [AugMat; MAX_LAGS],
     /// Λ, the whitened residuals' variance, (unit of z)².
     lambda: f64,
     /// (Σ c_i c_j M_ij + prior)⁻¹ at â, relative to Λ.
@@ -141,15 +153,14 @@ impl ColouredFilter {
             past: [(0.0, [0.0; MAX_PARAMS]); MAX_AR_ORDER],
             filled: 0,
             first: [(0.0, [0.0; MAX_PARAMS]); MAX_AR_ORDER],
-            m: [[MatX::zeros(); MAX_LAGS]; MAX_LAGS],
-            nv: [[VecX::zeros(); MAX_LAGS]; MAX_LAGS],
-            s: [[0.0; MAX_LAGS]; MAX_LAGS],
+            w: vec![0.0; (n + 1) * (n + 2) / 2 * (order.min(MAX_AR_ORDER) + 1).pow(2)],
             count: 0,
             early: (MatX::zeros(), VecX::zeros(), 0.0, 0),
             x: VecX::zeros(),
             a: VecA::zeros(),
             selected: 0,
             a_by_order: [VecA::zeros(); MAX_LAGS],
+            whitened: [[[0.0; MAX_DIM]; MAX_DIM]; MAX_LAGS],
             lambda: 0.0,
             p,
         }
@@ -178,13 +189,30 @@ impl ColouredFilter {
                 j if j <= p => self.past[j - 1],
                 _ => (0.0, [0.0; MAX_PARAMS]),
             });
-            for i in 0..=p {
-                let hi = VecX::from(lags[i].1);
-                for j in 0..=p {
-                    let hj = VecX::from(lags[j].1);
-                    self.m[i][j] += hi * hj.transpose();
-                    self.nv[i][j] += hi * lags[j].0;
-                    self.s[i][j] += lags[i].0 * lags[j].0;
+            // y[a][j]: component a of lag j.
+            let mut y = [[0.0; MAX_LAGS]; MAX_DIM];
+            for (j, (dz, dh)) in lags.iter().enumerate() {
+                for (a, v) in self.augmented(*dz, dh).into_iter().enumerate() {
+                    y[a][j] = v;
+                }
+            }
+            let l = p + 1;
+            for ((a, b), w) in self.pairs().zip(self.w.chunks_exact_mut(l * l)) {
+                for (row, &ya) in w.chunks_exact_mut(l).zip(&y[a][..l]) {
+                    for (w, &yb) in row.iter_mut().zip(&y[b][..l]) {
+                        *w += ya * yb;
+                    }
+                }
+            }
+            let dim = self.n + 1;
+            for q in 0..=p {
+                let c = Self::c(&self.a_by_order[q], q);
+                let g: [f64; MAX_DIM] =
+                    std::array::from_fn(|a| (0..=q).map(|j| c[j] * y[a][j]).sum());
+                for a in 0..dim {
+                    for b in 0..dim {
+                        self.whitened[q][a][b] += g[a] * g[b];
+                    }
                 }
             }
             self.count += 1;
@@ -217,28 +245,103 @@ impl ColouredFilter {
         })
     }
 
-    /// X̂ and its relative covariance for the whitening filter `c` of order `p` (generalised least
-    /// squares); `None` if singular.
-    fn solve_x(&self, c: &[f64; MAX_LAGS], p: usize, terms: Terms) -> Option<(VecX, MatX)> {
+    /// The pairs of components a ≤ b of the augmented difference, in the order of [`Self::w`].
+    fn pairs(&self) -> impl Iterator<Item = (usize, usize)> {
+        let dim = self.n + 1;
+        (0..dim).flat_map(move |a| (a..dim).map(move |b| (a, b)))
+    }
+
+    /// The augmented difference y = [ΔH (first n); Δz].
+    fn augmented(&self, dz: f64, dh: &[f64; MAX_PARAMS]) -> [f64; MAX_DIM] {
+        std::array::from_fn(|a| match a {
+            a if a < self.n => dh[a],
+            a if a == self.n => dz,
+            _ => 0.0,
+        })
+    }
+
+    /// The lag matrices L_ab (a ≤ b) of [`Self::w`], (p_max + 1)² each, with their pair.
+    fn lag_matrices(&self) -> impl Iterator<Item = ((usize, usize), &[f64])> {
+        let l = self.order + 1;
+        self.pairs().zip(self.w.chunks_exact(l * l))
+    }
+
+    /// Σ_ij c_i c_j W_ij over the terms of order `p`, W_ij the cross-products of lags i and j of
+    /// the augmented difference: entry (a, b) is cᵀ L_ab c (symmetric).
+    fn whitened_cross(&self, c: &[f64; MAX_LAGS], p: usize, terms: Terms) -> AugMat {
+        let dim = self.n + 1;
+        let l = self.order + 1;
+        let mut wc = [[0.0; MAX_DIM]; MAX_DIM];
+        for ((a, b), w) in self.lag_matrices() {
+            // t = L_abᵀ c over lags 0..=p, then cᵀ t.
+            let mut t = [0.0; MAX_LAGS];
+            for (row, &ci) in w.chunks_exact(l).zip(&c[..=p]) {
+                for (t, &v) in t[..=p].iter_mut().zip(row) {
+                    *t += ci * v;
+                }
+            }
+            let q: f64 = t[..=p].iter().zip(c).map(|(t, c)| t * c).sum();
+            (wc[a][b], wc[b][a]) = (q, q);
+        }
+        for k in self.own_terms(p, terms) {
+            // The whitened augmented difference of term k, from its stored lags.
+            let mut g = [0.0; MAX_DIM];
+            for j in 0..=p {
+                let (dz, dh) = &self.first[k - j - 1];
+                for (g, y) in g.iter_mut().zip(self.augmented(*dz, dh)) {
+                    *g += c[j] * y;
+                }
+            }
+            for a in 0..dim {
+                for b in 0..dim {
+                    wc[a][b] += g[a] * g[b];
+                }
+            }
+        }
+        wc
+    }
+
+    /// eᵀ W e with e = [−x; 1]: the residuals' sum of squares of the cross-products `wc`.
+    fn residual_square(&self, wc: &AugMat, x: &VecX) -> f64 {
+        let e = self.residual_weights(x);
+        let dim = self.n + 1;
+        (0..dim)
+            .map(|a| e[a] * (0..dim).map(|b| wc[a][b] * e[b]).sum::<f64>())
+            .sum()
+    }
+
+    /// e = [−x; 1]: the residual of an augmented difference y is eᵀ y = Δz − ΔH x.
+    fn residual_weights(&self, x: &VecX) -> [f64; MAX_DIM] {
+        std::array::from_fn(|a| match a {
+            a if a < self.n => -x[a],
+            a if a == self.n => 1.0,
+            _ => 0.0,
+        })
+    }
+
+    /// X̂, the Cholesky factor of its relative information and the whitened cross-products
+    /// Σ c_i c_j W_ij for the whitening filter `c` of order `p` (generalised least squares); `None`
+    /// if singular.
+    fn solve_x(
+        &self,
+        c: &[f64; MAX_LAGS],
+        p: usize,
+        terms: Terms,
+    ) -> Option<(VecX, CholX, AugMat)> {
+        self.solve_whitened(self.whitened_cross(c, p, terms))
+    }
+
+    /// X̂ and the Cholesky factor of its relative information from the whitened cross-products
+    /// `wc` (returned with them); `None` if singular.
+    fn solve_whitened(&self, wc: AugMat) -> Option<(VecX, CholX, AugMat)> {
         let n = self.n;
         let mut g = MatX::zeros();
         let mut r = VecX::zeros();
-        for i in 0..=p {
-            for j in 0..=p {
-                g += self.m[i][j] * (c[i] * c[j]);
-                r += self.nv[i][j] * (c[i] * c[j]);
+        for a in 0..n {
+            for b in 0..n {
+                g[(a, b)] = wc[a][b];
             }
-        }
-        for k in self.own_terms(p, terms) {
-            // The whitened regressor and measurement of term k, from its stored lags.
-            let (mut gk, mut yk) = (VecX::zeros(), 0.0);
-            for j in 0..=p {
-                let (dz, dh) = &self.first[k - j - 1];
-                gk += VecX::from(*dh) * c[j];
-                yk += c[j] * dz;
-            }
-            g += gk * gk.transpose();
-            r += gk * yk;
+            r[a] = wc[a][n];
         }
         for j in n..MAX_PARAMS {
             // Inactive parameters: an identity block keeps the padded system regular.
@@ -251,12 +354,11 @@ impl ColouredFilter {
             }
             g.cholesky()
         })?;
-        let inv = ch.inverse();
-        let mut x = inv * r;
+        let mut x = ch.solve(&r);
         for j in n..MAX_PARAMS {
             x[j] = 0.0;
         }
-        Some((x, inv))
+        Some((x, ch, wc))
     }
 
     /// `a` (order `p`) with every pole z_i kept at least Δt/span from z = 1: a noise component
@@ -270,11 +372,15 @@ impl ColouredFilter {
             return VecA::zeros();
         }
         let d_min = self.dt / span;
-        if a.iter().all(|&v| v == 0.0) {
+        // The O(p²) test first: the decomposition (iterative, O(p³) per sweep) is needed only when
+        // a pole may lie within d_min of 1, which few fits have. A pole that the test and the
+        // decomposition put on different sides of the circle by their rounding is moved onto it
+        // or not: a change of â at the rounding.
+        if a.iter().all(|&v| v == 0.0) || poles_clear_of_one(&a, p, d_min) {
             return a;
         }
         // Companion matrix of z^p − a_1 z^{p−1} − … − a_p (its eigenvalues are the poles), of
-        // the order's own size: the decomposition is the costliest step of an update.
+        // the order's own size.
         let comp = DMatrix::from_fn(p, p, |r, c| match r {
             0 => a[c],
             r if c + 1 == r => 1.0,
@@ -383,70 +489,76 @@ impl ColouredFilter {
         self.count + self.own_terms(p, terms).count() as u64
     }
 
-    /// Residual autocovariance R_ij = Σ u_{k−i} u_{k−j} at `x` over the terms of order `p`.
-    fn residual_cov(&self, x: &VecX, i: usize, j: usize, p: usize, terms: Terms) -> f64 {
+    /// Residual autocovariances R_ij = Σ u_{k−i} u_{k−j} = Σ_ab e_a e_b L_ab[i][j] at `x` over the
+    /// terms of order `p`, i, j ≤ p, with e = [−x; 1] (symmetric).
+    fn residual_covs(&self, x: &VecX, p: usize, terms: Terms) -> [[f64; MAX_LAGS]; MAX_LAGS] {
+        let e = self.residual_weights(x);
+        let l = self.order + 1;
+        // Σ over a = b and over a < b; the pairs a > b are the transposes of the latter.
+        let (mut same, mut cross) = ([[0.0; MAX_LAGS]; MAX_LAGS], [[0.0; MAX_LAGS]; MAX_LAGS]);
+        for ((a, b), w) in self.lag_matrices() {
+            let f = e[a] * e[b];
+            let sum = if a == b { &mut same } else { &mut cross };
+            for (sum, row) in sum[..=p].iter_mut().zip(w.chunks_exact(l)) {
+                for (s, &v) in sum[..=p].iter_mut().zip(row) {
+                    *s += f * v;
+                }
+            }
+        }
+        let mut r: [[f64; MAX_LAGS]; MAX_LAGS] = std::array::from_fn(|i| {
+            std::array::from_fn(|j| same[i][j] + cross[i][j] + cross[j][i])
+        });
         let u = |m: usize| {
             let (dz, dh) = &self.first[m - 1];
             dz - VecX::from(*dh).dot(x)
         };
-        let own: f64 = self.own_terms(p, terms).map(|k| u(k - i) * u(k - j)).sum();
-        self.s[i][j] - x.dot(&self.nv[i][j]) - x.dot(&self.nv[j][i])
-            + (x.transpose() * self.m[i][j] * x)[0]
-            + own
-    }
-
-    /// Σ w² = Σ_ij c_i c_j R_ij, the whitened residuals' sum of squares at `x` and the whitening
-    /// filter `c` of order `p`.
-    fn whitened_sum(&self, x: &VecX, c: &[f64; MAX_LAGS], p: usize, terms: Terms) -> f64 {
-        let mut sw = 0.0;
-        for i in 0..=p {
-            for j in 0..=p {
-                sw += c[i] * c[j] * self.residual_cov(x, i, j, p, terms);
+        for k in self.own_terms(p, terms) {
+            for i in 0..=p {
+                for j in 0..=p {
+                    r[i][j] += u(k - i) * u(k - j);
+                }
             }
         }
-        sw
+        r
     }
 
     /// The rounding of a residual sum computed from the sums of squares: a few ε of Σ Δz².
     fn rounding(&self) -> f64 {
-        ROUNDING_EPS * f64::EPSILON * self.s[0][0]
+        // S_00: entry (0, 0) of L_nn, the last lag matrix.
+        let l = self.order + 1;
+        ROUNDING_EPS * f64::EPSILON * self.w[self.w.len() - l * l]
     }
 
-    /// One alternation for the AR(`p`) model warm-started at `a`: X̂ at `a`, â at that X̂, X̂ again
-    /// at the new â. Returns â, X̂, its relative covariance and the whitened sum of squares.
-    fn alternate(&self, a: VecA, p: usize, terms: Terms) -> Option<(VecA, VecX, MatX, f64)> {
-        let (mut x, mut cov) = self.solve_x(&Self::c(&a, p), p, terms)?;
+    /// One alternation for the AR(`p`) model warm-started at `a` (`wc`: the whitened cross-products
+    /// at `a`): X̂ at `a`, â at that X̂, X̂ again at the new â. Returns â, X̂, the Cholesky factor
+    /// of its relative information, the whitened sum of squares and cross-products at â.
+    fn alternate(&self, a: VecA, wc: AugMat, p: usize, terms: Terms) -> Option<Alternation> {
+        let (mut x, mut cov, mut wc) = self.solve_whitened(wc)?;
         let mut a = a;
         if p > 0 {
-            let mut u = MatA::identity();
-            let mut v = VecA::zeros();
-            for i in 0..p {
-                for j in 0..p {
-                    u[(i, j)] = self.residual_cov(&x, i + 1, j + 1, p, terms);
-                }
-                v[i] = self.residual_cov(&x, 0, i + 1, p, terms);
-            }
+            let r = self.residual_covs(&x, p, terms);
             // Residuals at the rounding of the sums (noise-free data): nothing to model.
-            let fit = if (0..p).all(|i| u[(i, i)] > self.rounding()) {
-                u.cholesky().map(|ch| ch.solve(&v))
+            let fit = if (1..=p).all(|i| r[i][i] > self.rounding()) {
+                yule_walker(&r, p)
             } else {
                 Some(VecA::zeros())
             };
             if let Some(fit) = fit.filter(|f| f.iter().all(|v| v.is_finite())) {
                 a = self.bounded_dc_gain(self.within_span(fit, p), p);
-                (x, cov) = self.solve_x(&Self::c(&a, p), p, terms)?;
+                (x, cov, wc) = self.solve_x(&Self::c(&a, p), p, terms)?;
             }
         }
-        let sw = self.whitened_sum(&x, &Self::c(&a, p), p, terms);
+        // Σ w² = Σ_ij c_i c_j R_ij at X̂ = eᵀ (Σ_ij c_i c_j W_ij) e.
+        let sw = self.residual_square(&wc, &x);
         if p > 0 && sw <= self.rounding() && a.iter().any(|&v| v != 0.0) {
             // The noise model predicts the residuals to the rounding of the sums: they are
             // deterministic (noise-free data), not noise, and belong to no noise model.
             let white = Self::c(&VecA::zeros(), p);
-            let (x, cov) = self.solve_x(&white, p, terms)?;
-            let sw = self.whitened_sum(&x, &white, p, terms);
-            return Some((VecA::zeros(), x, cov, sw));
+            let (x, cov, wc) = self.solve_x(&white, p, terms)?;
+            let sw = self.residual_square(&wc, &x);
+            return Some((VecA::zeros(), x, cov, sw, wc));
         }
-        Some((a, x, cov, sw))
+        Some((a, x, cov, sw, wc))
     }
 
     /// One alternation per candidate order 0..=p_max (each warm-started at its own previous â),
@@ -461,29 +573,33 @@ impl ColouredFilter {
         let n = self.n;
         let count = self.count as f64;
         let floor = self.rounding();
-        let mut best: Option<(f64, usize, VecA, VecX, MatX, f64)> = None;
+        let mut best: Option<(f64, usize, Alternation)> = None;
         for p in 0..=self.order {
             if !self.order_fits(p) {
                 break;
             }
-            let Some((a, x, cov, sw)) = self.alternate(self.a_by_order[p], p, Terms::Common) else {
+            let Some(fit) = self.alternate(self.a_by_order[p], self.whitened[p], p, Terms::Common)
+            else {
                 continue;
             };
-            self.a_by_order[p] = a;
+            let (a, _, _, sw, wc) = fit;
+            (self.a_by_order[p], self.whitened[p]) = (a, wc);
             let bic = count * (sw.max(floor) / count).ln() + p as f64 * count.ln();
             if best.as_ref().is_none_or(|b| bic < b.0) {
-                best = Some((bic, p, a, x, cov, sw));
+                best = Some((bic, p, fit));
             }
         }
-        let Some((_, p, a, x, cov, sw)) = best else {
+        let Some((_, p, fit)) = best else {
             return;
         };
         // The selected order over all of its own terms, warm-started at its common-terms fit.
-        let (a, x, cov, sw) = self.alternate(a, p, Terms::Own).unwrap_or((a, x, cov, sw));
+        let own = self.whitened_cross(&Self::c(&fit.0, p), p, Terms::Own);
+        let (a, x, cov, sw, _) = self.alternate(fit.0, own, p, Terms::Own).unwrap_or(fit);
         self.selected = p;
         self.a = a;
         self.x = x;
-        self.p = cov;
+        // Only the selected order's covariance is needed: inverted once.
+        self.p = cov.inverse();
         let dof = self
             .terms(p, Terms::Own)
             .saturating_sub((n + p) as u64)
@@ -528,4 +644,68 @@ impl ColouredFilter {
             updates: self.count,
         }
     }
+}
+
+/// Whether every root of z^p − a_1 z^{p−1} − … − a_p (the poles of the AR(`p`) model `a`) is
+/// proven farther than `radius` from z = 1; `false` when the test cannot tell. In w = (z − 1)/radius
+/// the roots lie outside the unit circle exactly when the reversed polynomial is stable, which the
+/// Schur–Cohn step-down (reflection coefficients all below 1 in magnitude) decides in O(p²).
+fn poles_clear_of_one(a: &VecA, p: usize, radius: f64) -> bool {
+    // coef[k]: the coefficient of z^k, then (Taylor shift) of (z − 1)^k, then of w^k.
+    let mut coef = [0.0; MAX_LAGS];
+    coef[p] = 1.0;
+    for j in 1..=p {
+        coef[p - j] = -a[j - 1];
+    }
+    for i in 0..p {
+        for k in (i..p).rev() {
+            coef[k] += coef[k + 1];
+        }
+    }
+    let mut scale = 1.0;
+    for c in coef.iter_mut().take(p + 1) {
+        *c *= scale;
+        scale *= radius;
+    }
+    if coef[0] == 0.0 || coef[0].is_nan() {
+        return false;
+    }
+    // The reversed polynomial ζ^p + α_1 ζ^{p−1} + … + α_p, α_k = coef[k]/coef[0] (roots ζ = 1/w).
+    let mut alpha: [f64; MAX_LAGS] = std::array::from_fn(|k| coef[k] / coef[0]);
+    for m in (1..=p).rev() {
+        let k = alpha[m];
+        if k.abs() >= 1.0 || k.is_nan() {
+            return false;
+        }
+        let previous = alpha;
+        for i in 1..m {
+            alpha[i] = (previous[i] - k * previous[m - i]) / (1.0 - k * k);
+        }
+    }
+    true
+}
+
+/// The AR(`p`) coefficients a solving Σ_j R_ij a_j = R_0i (i, j = 1..=p) for the residual
+/// autocovariances `r`, by a Cholesky factorisation of the p×p block (on the stack); `None` if it
+/// is not positive definite.
+fn yule_walker(r: &[[f64; MAX_LAGS]; MAX_LAGS], p: usize) -> Option<VecA> {
+    let mut l = [[0.0; MAX_AR_ORDER]; MAX_AR_ORDER];
+    for j in 0..p {
+        let d = r[j + 1][j + 1] - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
+        if d <= 0.0 || d.is_nan() {
+            return None;
+        }
+        l[j][j] = d.sqrt();
+        for i in j + 1..p {
+            l[i][j] = (r[i + 1][j + 1] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>()) / l[j][j];
+        }
+    }
+    let mut a = VecA::zeros();
+    for i in 0..p {
+        a[i] = (r[0][i + 1] - (0..i).map(|k| l[i][k] * a[k]).sum::<f64>()) / l[i][i];
+    }
+    for i in (0..p).rev() {
+        a[i] = (a[i] - (i + 1..p).map(|k| l[k][i] * a[k]).sum::<f64>()) / l[i][i];
+    }
+    Some(a)
 }
