@@ -14,7 +14,7 @@ use sins_align::evaluation::{evaluate_run, Stats};
 use sins_align::identification::{AxisSnapshot, Domain};
 use sins_align::limit::limit;
 use sins_align::mechanisation::Mechanisation;
-use sins_align::methods::{noise_floor, Context, MethodConfig, Solver, Traditional};
+use sins_align::methods::{noise_floor, Context, MethodConfig, PkfConfig, Solver, Traditional};
 use sins_align::sim::{Scenario, Simulator};
 use sins_align::triad::triad;
 use sins_align::AlignmentConfig;
@@ -264,4 +264,137 @@ fn vertical_gyro_bias_turns_the_heading_by_half_its_drift() {
             }
         }
     }
+}
+
+/// The heading's 1σ from the gyros' angle random walk alone under a model with one walk for the three
+/// axes, on the noise-free trajectory of `name`, at each of `times` (arcsec). The tilt walk φ of the
+/// computed b0 frame is one 3-vector, and a correction of the model is one small rotation δ of
+/// C_{i0}^{b0}: V̂^{b0}(t) = V^{b0}(t) + [V^{b0}(t)×]δ + v(t) with v' = f^{b0} × φ (+ ∇) and
+/// φ' = N w (+ ε). The linear Kalman filter of δ, φ, v (with `bias_freedom` also ε and ∇ north and
+/// up at the specification's 1σ, the freedom `pkf`'s fusion has in the apparent axis) gives the σ
+/// of the heading error u(t)·(δ − φ(t)) that the noise alone leaves (the bias prior's share not
+/// counted: the same gains propagate the noise's covariance separately).
+fn shared_walk_heading_sigma(name: &str, bias_freedom: bool, times: &[f64]) -> Vec<f64> {
+    use nalgebra::{Matrix3, SMatrix, Vector3};
+    const S: usize = 15;
+    type M = SMatrix<f64, S, S>;
+    let mut sc = scenario(name, true);
+    sc.duration_s = times.iter().fold(0.0, |a: f64, &t| a.max(t));
+    sc.errors.gyro_bias_dph = [0.0; 3];
+    sc.errors.accel_bias_ug = [0.0; 3];
+    let ctx = context(&scenario(name, false));
+    let (n, eye) = (ctx.noise.arw, Matrix3::<f64>::identity());
+    let sim = Simulator::new(&sc, 1).unwrap();
+    let skew = |v: Vector3<f64>| sins_align::attitude::skew(&v);
+    // `p` the whole posterior, `noise` the share of the noise alone (same gains, no bias prior).
+    let (mut p, mut noise) = (M::zeros(), M::zeros());
+    for k in 0..3 {
+        p[(k, k)] = 1e-4;
+        noise[(k, k)] = 1e-4;
+    }
+    if bias_freedom {
+        let c_b_n = euler_to_dcm(&sim.truth(0.0));
+        let north_up =
+            c_b_n.transpose() * Matrix3::from_diagonal(&Vector3::new(0.0, 1.0, 1.0)) * c_b_n;
+        p.view_mut((9, 9), (3, 3))
+            .copy_from(&(north_up * ctx.biases.gyro.powi(2)));
+        p.view_mut((12, 12), (3, 3))
+            .copy_from(&(north_up * ctx.biases.accel.powi(2)));
+    }
+    // A white 0.1 mm/s on each V^{b0} sample, small against the walk's g N t^{3/2}/√3 (2.5 cm/s at 600 s).
+    let r = 1e-4f64.powi(2);
+    let mut mech = Mechanisation::new(ctx.subsamples).unwrap();
+    let (mut last, mut next, mut out) = (None::<(f64, Vector3<f64>)>, 1.0, Vec::new());
+    for sample in sim {
+        let Some(epoch) = mech.push(&sample).unwrap() else {
+            continue;
+        };
+        if epoch.t + 1e-9 < next {
+            continue;
+        }
+        next = epoch.t + 1.0;
+        let Some((t0, v0)) = last.replace((epoch.t, epoch.v_b0)) else {
+            continue;
+        };
+        let dt = epoch.t - t0;
+        let f = (epoch.v_b0 - v0) / dt;
+        let fx = skew(f);
+        // States: δ, φ (φ' = ε + N w), v (v' = f × φ + ∇), ε, ∇.
+        let mut phi = M::identity();
+        phi.view_mut((6, 3), (3, 3)).copy_from(&(fx * dt));
+        phi.view_mut((3, 9), (3, 3)).copy_from(&(eye * dt));
+        phi.view_mut((6, 9), (3, 3))
+            .copy_from(&(fx * dt * dt / 2.0));
+        phi.view_mut((6, 12), (3, 3)).copy_from(&(eye * dt));
+        let mut q = M::zeros();
+        let q2 = n * n;
+        q.view_mut((3, 3), (3, 3)).copy_from(&(eye * q2 * dt));
+        q.view_mut((6, 3), (3, 3))
+            .copy_from(&(fx * q2 * dt * dt / 2.0));
+        q.view_mut((3, 6), (3, 3))
+            .copy_from(&(fx.transpose() * q2 * dt * dt / 2.0));
+        q.view_mut((6, 6), (3, 3))
+            .copy_from(&(fx * fx.transpose() * q2 * dt.powi(3) / 3.0));
+        let mut h = SMatrix::<f64, 3, S>::zeros();
+        h.view_mut((0, 0), (3, 3)).copy_from(&skew(epoch.v_b0));
+        h.view_mut((0, 6), (3, 3)).copy_from(&eye);
+        p = phi * p * phi.transpose() + q;
+        noise = phi * noise * phi.transpose() + q;
+        let gain = p * h.transpose() * (h * p * h.transpose() + eye * r).try_inverse().unwrap();
+        let a = M::identity() - gain * h;
+        p = a * p * a.transpose() + gain * r * gain.transpose();
+        noise = a * noise * a.transpose() + gain * r * gain.transpose();
+        if times.get(out.len()).is_some_and(|&t| epoch.t + 1e-9 >= t) {
+            let u = f.normalize();
+            let mut w = SMatrix::<f64, S, 1>::zeros();
+            w.fixed_rows_mut::<3>(0).copy_from(&u);
+            w.fixed_rows_mut::<3>(3).copy_from(&(-u));
+            out.push((w.transpose() * noise * w)[0].sqrt() / ARCSEC);
+        }
+    }
+    out
+}
+
+/// The gyros' angle random walk alone, `static`, 4 h, 10 seeds. The shared-walk model of
+/// [`shared_walk_heading_sigma`] without bias freedom reaches the floor of eq. 25 (within 5 %):
+/// the floor is what one walk of the three axes leaves. With the freedom in the apparent axis that
+/// `pkf` needs to hold the biases over hours, the same model's heading σ is the reference, and
+/// `pkf`'s yaw std at 4 h (`follow_up`: the walk's share follows u(t)) is within 1.2× of it. With
+/// the walk's share on each axis held at the
+/// first epoch's (1 − u_i(0)², 0 for the axis then vertical, about a half after 4 h as gravity
+/// turns in b0) it was 27.1″ against the model's 19.2″ (docs/long-runs.md).
+#[test]
+fn arw_only_pkf_heading_follows_the_shared_walk_model() {
+    let times = [1800.0, HOUR, 4.0 * HOUR];
+    let free = shared_walk_heading_sigma("static", false, &times);
+    let held = shared_walk_heading_sigma("static", true, &times);
+    let mut sc = scenario("static", false);
+    sc.duration_s = 4.0 * HOUR;
+    sc.errors.gyro_bias_dph = [0.0; 3];
+    sc.errors.accel_bias_ug = [0.0; 3];
+    sc.errors.vrw_ugpshz = 0.0;
+    let ctx = context(&sc);
+    for (k, &t) in times.iter().enumerate() {
+        let floor = noise_floor(&ctx.earth, &ctx.noise, t)[2] / ARCSEC;
+        assert!(
+            (free[k] / floor - 1.0).abs() < 0.05,
+            "{t} s: shared walk {:.2}″ against the floor {floor:.2}″",
+            free[k]
+        );
+    }
+    let method = MethodConfig::Pkf(PkfConfig {
+        tn: 4.0 * HOUR,
+        follow_up: true,
+        ..PkfConfig::default()
+    });
+    let runs: Vec<_> = (1..=10)
+        .map(|s| evaluate_run(&sc, s, &[method], &ctx, &[4.0 * HOUR]).unwrap())
+        .collect();
+    let std = Stats::of(runs.iter().map(|r| r[0][0].unwrap()[2] / ARCSEC)).std;
+    println!("yaw std {std:.1}″, shared walk {held:.1?}″ (floor reached: {free:.1?}″)");
+    assert!(
+        std < 1.2 * held[2],
+        "yaw std {std:.1}″ at 4 h against the shared-walk model's {:.1}″",
+        held[2]
+    );
 }

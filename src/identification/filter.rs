@@ -65,6 +65,9 @@ pub struct Disturbance {
     pub sway: Option<SwayBand>,
     /// Linear sway as lines identified from the data, if modelled.
     pub lines: Option<SwayLines>,
+    /// Whether the walk's share on each axis follows the up direction as gravity turns in b0
+    /// ([`AxisForce`]); false holds the share of the first epoch's up direction.
+    pub follow_up: bool,
 }
 
 /// The linear sway identified from the data as spectral lines (§6.6): the lines of each axis's
@@ -226,7 +229,59 @@ pub struct AxisFilter {
     disturbance: Option<(Domain, f64, f64, Option<SwayBand>)>,
     /// Sway lines, when identified from the data.
     lines: Option<LineStates>,
+    /// The axis's specific force, for the share of the tilt walk it sees (with the disturbance).
+    force: Option<AxisForce>,
     last_t: f64,
+}
+
+/// Longest time over which an axis's specific force is averaged, s: longer than the sway periods
+/// the filter models (at most 600 s) and short against the Earth's turn of gravity in b0 (1/ω_ie ≈
+/// 13 700 s), whose lag it then keeps under 0.05 rad.
+const FORCE_AVERAGE_S: f64 = 600.0;
+
+/// One axis's specific force f_i, from its own measurements (the second difference of P^{b0}_i, the
+/// first of V^{b0}_i), averaged over [`FORCE_AVERAGE_S`]: the tilt walk of C_b^{b0} moves the axis by
+/// (f × φ)_i, whose intensity (g N)²(1 − u_i²) follows the up direction u(t) as gravity turns in b0
+/// (by 2 cos L sin(ω_ie t/2), 44° after 4 h at 40° latitude), so the share of an axis that was
+/// vertical at t0 grows from 0 to about a half.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct AxisForce {
+    /// (g N)², the walk's intensity across gravity, m²/s⁵.
+    across: f64,
+    /// m/s², the specific force's magnitude.
+    g: f64,
+    /// The last two measurements (t, z), oldest first.
+    last: [Option<(f64, f64)>; 2],
+    /// Averaged f_i, m/s², and the number of values in it.
+    mean: Option<(f64, u64)>,
+}
+
+impl AxisForce {
+    /// Takes the measurement `z` at `t`.
+    fn observe(&mut self, domain: Domain, t: f64, z: f64) {
+        let raw = match (domain, self.last) {
+            (Domain::Velocity, [_, Some((t1, z1))]) if t > t1 => Some((z - z1) / (t - t1)),
+            (Domain::Position, [Some((t0, z0)), Some((t1, z1))]) if t > t1 && t1 > t0 => {
+                Some(2.0 * ((z - z1) / (t - t1) - (z1 - z0) / (t1 - t0)) / (t - t0))
+            }
+            _ => None,
+        };
+        if let Some(raw) = raw {
+            let dt = t - self.last[1].map_or(t, |l| l.0);
+            let (mean, k) = self.mean.unwrap_or((raw, 0));
+            let k = k + 1;
+            let weight = (1.0 / k as f64).max((dt / FORCE_AVERAGE_S).min(1.0));
+            self.mean = Some((mean + (raw - mean) * weight, k));
+        }
+        self.last = [self.last[1], Some((t, z))];
+    }
+
+    /// The walk's intensity on this axis, (g N)²(1 − u_i²), or `None` before the force is known.
+    fn intensity(&self) -> Option<f64> {
+        let (f, _) = self.mean?;
+        let share = (1.0 - (f / self.g).powi(2)).clamp(0.0, 1.0);
+        Some(self.across * share)
+    }
 }
 
 impl AxisFilter {
@@ -255,12 +310,15 @@ impl AxisFilter {
             nis_sum: 0.0,
             disturbance: None,
             lines: None,
+            force: None,
             last_t: 0.0,
         }
     }
 
     /// Adds the tilt random-walk states for an axis of `domain` whose share of the tilt is `coupling`
-    /// (1 − u_i² for the unit up direction u in b0; the tilt does not move the axis along gravity).
+    /// (1 − u_i² for the unit up direction u in b0; the tilt does not move the axis along gravity)
+    /// until the axis's own specific force is known; from then on the share follows u(t)
+    /// ([`AxisForce`]).
     pub fn with_disturbance(mut self, domain: Domain, d: &Disturbance, coupling: f64) -> Self {
         let tilt = self.tilt_states(domain);
         self.dim = self.n + tilt + if d.sway.is_some() { 2 } else { 0 };
@@ -271,6 +329,12 @@ impl AxisFilter {
         }
         let q_tilt = (d.g * d.arw).powi(2) * coupling.clamp(0.0, 1.0);
         self.disturbance = Some((domain, q_tilt, d.vrw * d.vrw, d.sway));
+        self.force = d.follow_up.then_some(AxisForce {
+            across: (d.g * d.arw).powi(2),
+            g: d.g,
+            last: [None; 2],
+            mean: None,
+        });
         if let Some(l) = d.lines {
             self.lines = Some(LineStates {
                 lines: [SwayLine {
@@ -335,12 +399,14 @@ impl AxisFilter {
         self.disturbance.is_some()
     }
 
-    /// Propagates the disturbance states to time `t`: position [n, ṅ, m] with ṅ' = m + VRW·w, m' = gN·w;
-    /// velocity [n, m] with n' = m + VRW·w.
+    /// Propagates the disturbance states to time `t`: position [n, ṅ, m] with ṅ' = m + VRW·w,
+    /// m' = gN√(1 − u_i(t)²)·w; velocity [n, m] with n' = m + VRW·w.
     fn time_update(&mut self, t: f64) {
         let Some((domain, qt, qv, sway)) = self.disturbance else {
             return;
         };
+        // The tilt walk's share on this axis follows the up direction as gravity turns in b0.
+        let qt = self.force.and_then(|f| f.intensity()).unwrap_or(qt);
         let dt = t - self.last_t;
         self.last_t = t;
         if dt <= 0.0 {
@@ -548,6 +614,9 @@ impl AxisFilter {
             self.lambda += (e * e - self.lambda) * d;
         }
         self.innovation_var += (e * e - self.innovation_var) / self.k as f64;
+        if let (Some(force), Some((domain, ..))) = (self.force.as_mut(), self.disturbance) {
+            force.observe(domain, t, z);
+        }
     }
 
     /// The current estimate and covariance.
@@ -658,6 +727,7 @@ mod tests {
             g: 9.8,
             sway: None,
             lines: None,
+            follow_up: true,
         };
         let mut f = AxisFilter::new(1, &[1e3; MAX_PARAMS], NoiseLaw::SageHusa { r_min: 1e-8 })
             .with_disturbance(Domain::Velocity, &d, 1.0);
@@ -684,6 +754,7 @@ mod tests {
                     g: 9.8,
                     sway: None,
                     lines,
+                    follow_up: false,
                 };
                 AxisFilter::new(3, &[1e4; MAX_PARAMS], NoiseLaw::Fixed { r: 0.01 })
                     .with_disturbance(Domain::Position, &d, 1.0)
@@ -708,6 +779,38 @@ mod tests {
         let ratio = with.lambda / 1e-4;
         assert!((ratio - 1.0).abs() < 0.5, "R = {} m²", with.lambda);
         assert_eq!(without.lambda, 0.01);
+    }
+
+    /// The tilt walk's share on an axis follows that axis's specific force: an axis whose force
+    /// turns from 0.9 g to 0.3 g over the run (plus a sway of 0.05 g at 8 s, which the average
+    /// removes) ends with (g N)²(1 − (f_i/g)²), not the share given at the first update (0.19).
+    #[test]
+    fn the_tilt_share_follows_the_axis_force() {
+        let d = Disturbance {
+            arw: 1e-7,
+            vrw: 1e-6,
+            g: 9.8,
+            sway: None,
+            lines: None,
+            follow_up: true,
+        };
+        let mut f = AxisFilter::new(3, &[1e4; MAX_PARAMS], NoiseLaw::Fixed { r: 1e-4 })
+            .with_disturbance(Domain::Position, &d, 1.0 - 0.81);
+        let (t_end, w) = (20_000.0, std::f64::consts::TAU / 8.0);
+        // f_i(t) = g (0.9 − 0.6 t/T) + 0.05 g sin ωt, integrated twice.
+        let position = |t: f64| {
+            let (a, b) = (0.9 * d.g, -0.6 * d.g / t_end);
+            a * t * t / 2.0 + b * t * t * t / 6.0 - 0.05 * d.g * (w * t).sin() / (w * w)
+        };
+        for k in 1..=20_000 {
+            let t = f64::from(k);
+            f.update(t, &[1.0, t, t * t, 0.0, 0.0, 0.0, 0.0], position(t));
+        }
+        let across = (d.g * d.arw).powi(2);
+        let share = f.force.and_then(|a| a.intensity()).unwrap() / across;
+        // The force at the end, lagged by the average (≈ 300 s of a 0.6 g / 20 000 s ramp).
+        let want = 1.0 - 0.3f64.powi(2);
+        assert!((share - want).abs() < 0.02, "share {share}, want {want}");
     }
 
     /// The sway band's discrete model: Φ → I as dt → 0, Q positive semi-definite, and the process stays

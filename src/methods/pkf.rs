@@ -40,6 +40,10 @@ pub struct PkfConfig {
     /// s, window of each axis's first measurements in which the linear sway's lines (frequencies,
     /// amplitudes) are identified; they are then carried as tuned oscillators (0 = not identified).
     pub sway_window_s: f64,
+    /// The tilt walk's share on each axis follows the up direction in b0 as gravity turns with the
+    /// Earth (true), or stays at the first epoch's (false, the default: with it the daemon's
+    /// answers differ from the offline tool's in the last bits, docs/long-runs.md).
+    pub follow_up: bool,
 }
 
 impl Default for PkfConfig {
@@ -50,6 +54,7 @@ impl Default for PkfConfig {
             interval_s: 1.0,
             sway: None,
             sway_window_s: 60.0,
+            follow_up: false,
         }
     }
 }
@@ -81,6 +86,7 @@ impl PkfConfig {
                     max_window_s: MAX_WINDOW_UPDATES * self.interval_s,
                     trend_params: model.trend_params(),
                 }),
+                follow_up: self.follow_up,
             }),
             interval_s: self.interval_s,
             fused: true,
