@@ -41,8 +41,8 @@ pub struct PkfConfig {
     /// amplitudes) are identified; they are then carried as tuned oscillators (0 = not identified).
     pub sway_window_s: f64,
     /// The tilt walk's share on each axis follows the up direction in b0 as gravity turns with the
-    /// Earth (true), or stays at the first epoch's (false, the default: with it the daemon's
-    /// answers differ from the offline tool's in the last bits, docs/long-runs.md).
+    /// Earth (true, the default), or stays at the first epoch's (false: the release before, kept
+    /// for comparison; docs/long-runs.md).
     pub follow_up: bool,
 }
 
@@ -54,7 +54,7 @@ impl Default for PkfConfig {
             interval_s: 1.0,
             sway: None,
             sway_window_s: 60.0,
-            follow_up: false,
+            follow_up: true,
         }
     }
 }
