@@ -88,7 +88,9 @@ pub struct ColouredFilter {
     t_last: f64,
     /// Latest step between updates, s.
     dt: f64,
-    /// The last p differences (Δz, ΔH), newest first.
+    /// The latest difference (Δz, ΔH): lag 0 of the latest term.
+    newest: (f64, [f64; MAX_PARAMS]),
+    /// The last p differences before it (Δz, ΔH), newest first.
     past: [(f64, [f64; MAX_PARAMS]); MAX_AR_ORDER],
     /// How many of `past` hold data.
     filled: usize,
@@ -150,6 +152,7 @@ impl ColouredFilter {
             t_first: None,
             t_last: 0.0,
             dt: 0.0,
+            newest: (0.0, [0.0; MAX_PARAMS]),
             past: [(0.0, [0.0; MAX_PARAMS]); MAX_AR_ORDER],
             filled: 0,
             first: [(0.0, [0.0; MAX_PARAMS]); MAX_AR_ORDER],
@@ -216,6 +219,7 @@ impl ColouredFilter {
                 }
             }
             self.count += 1;
+            self.newest = (dz, dh);
             self.solve();
         }
         let hv = VecX::from(dh);
@@ -489,25 +493,45 @@ impl ColouredFilter {
         self.count + self.own_terms(p, terms).count() as u64
     }
 
-    /// Residual autocovariances R_ij = Σ u_{k−i} u_{k−j} = Σ_ab e_a e_b L_ab[i][j] at `x` over the
-    /// terms of order `p`, i, j ≤ p, with e = [−x; 1] (symmetric).
+    /// Residual autocovariances R_ij = Σ u_{k−i} u_{k−j} at `x` over the terms of order `p`,
+    /// i, j ≤ p (symmetric). The first row from the lag matrices, R_0j = Σ_ab e_a e_b L_ab[0][j]
+    /// with e = [−x; 1]; the others by the shift of the common terms k = p_max + 1..=K by one
+    /// difference, R_{i+1,j+1} = R_ij + u_{p_max−i} u_{p_max−j} − u_{K−i} u_{K−j}: O(p) products of
+    /// the lag matrices instead of O(p²).
     fn residual_covs(&self, x: &VecX, p: usize, terms: Terms) -> [[f64; MAX_LAGS]; MAX_LAGS] {
         let e = self.residual_weights(x);
         let l = self.order + 1;
-        // Σ over a = b and over a < b; the pairs a > b are the transposes of the latter.
-        let (mut same, mut cross) = ([[0.0; MAX_LAGS]; MAX_LAGS], [[0.0; MAX_LAGS]; MAX_LAGS]);
+        let mut r = [[0.0; MAX_LAGS]; MAX_LAGS];
         for ((a, b), w) in self.lag_matrices() {
             let f = e[a] * e[b];
-            let sum = if a == b { &mut same } else { &mut cross };
-            for (sum, row) in sum[..=p].iter_mut().zip(w.chunks_exact(l)) {
-                for (s, &v) in sum[..=p].iter_mut().zip(row) {
-                    *s += f * v;
-                }
+            for j in 0..=p {
+                // L_ba[0][j] = L_ab[j][0].
+                r[0][j] += f * if a == b { w[j] } else { w[j] + w[j * l] };
             }
         }
-        let mut r: [[f64; MAX_LAGS]; MAX_LAGS] = std::array::from_fn(|i| {
-            std::array::from_fn(|j| same[i][j] + cross[i][j] + cross[j][i])
+        let residual = |(dz, dh): &(f64, [f64; MAX_PARAMS])| dz - VecX::from(*dh).dot(x);
+        // u_{p_max−i}: the first differences, newest first; u_{K−i}: the latest term's lags.
+        let start: [f64; MAX_AR_ORDER] = std::array::from_fn(|i| {
+            if i < self.order {
+                residual(&self.first[self.order - 1 - i])
+            } else {
+                0.0
+            }
         });
+        let end: [f64; MAX_LAGS] = std::array::from_fn(|i| match i {
+            0 => residual(&self.newest),
+            i if i <= self.order => residual(&self.past[i - 1]),
+            _ => 0.0,
+        });
+        for j in 1..=p {
+            r[j][0] = r[0][j];
+        }
+        for i in 0..p {
+            for j in i..p {
+                let v = r[i][j] + start[i] * start[j] - end[i] * end[j];
+                (r[i + 1][j + 1], r[j + 1][i + 1]) = (v, v);
+            }
+        }
         let u = |m: usize| {
             let (dz, dh) = &self.first[m - 1];
             dz - VecX::from(*dh).dot(x)
