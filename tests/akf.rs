@@ -181,9 +181,20 @@ fn formal_covariance_is_honest_over_a_monte_carlo() {
 /// Monte-Carlo of the method specs `specs` (`compare --methods`, T_n = 600 s) on `scenario` over
 /// seeds 1..=`runs`, at `times`; `AKF_THREADS` worker threads (default 1).
 fn monte_carlo(scenario: &str, runs: u64, specs: &[&str], times: &[f64]) -> Vec<RunJudged> {
+    monte_carlo_over(scenario, runs, specs, times, 600.0)
+}
+
+/// [`monte_carlo`] over runs of `duration_s` (the scenario's own duration and T_n).
+fn monte_carlo_over(
+    scenario: &str,
+    runs: u64,
+    specs: &[&str],
+    times: &[f64],
+    duration_s: f64,
+) -> Vec<RunJudged> {
     let methods: Vec<MethodConfig> = specs
         .iter()
-        .map(|s| MethodConfig::from_spec_over(s, |m| m.with_tn(600.0)).unwrap())
+        .map(|s| MethodConfig::from_spec_over(s, |m| m.with_tn(duration_s)).unwrap())
         .collect();
     let seeds: Vec<u64> = (1..=runs).collect();
     let threads = std::env::var("AKF_THREADS")
@@ -196,7 +207,8 @@ fn monte_carlo(scenario: &str, runs: u64, specs: &[&str], times: &[f64]) -> Vec<
             let (out, methods) = (&out, &methods);
             s.spawn(move || {
                 for &seed in chunk {
-                    let sc = Scenario::for_run(scenario, seed).unwrap();
+                    let mut sc = Scenario::for_run(scenario, seed).unwrap();
+                    sc.duration_s = duration_s;
                     let ctx = AlignmentConfig::at(sc.latitude_deg, sc.height_m)
                         .context()
                         .unwrap();
@@ -427,41 +439,12 @@ fn akf_sigma_tells_the_truth_over_sea_states() {
     const DURATION_S: f64 = 300.0;
     let times = [60.0, 120.0, 300.0];
     let specs = ["akf", "akf:ar_order=8"];
-    let methods: Vec<MethodConfig> = specs
-        .iter()
-        .map(|s| MethodConfig::from_spec_over(s, |m| m.with_tn(DURATION_S)).unwrap())
-        .collect();
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as u64;
-    let mut runs: Vec<(u64, RunJudged)> = std::thread::scope(|s| {
-        let workers: Vec<_> = (0..threads)
-            .map(|w| {
-                let methods = &methods;
-                s.spawn(move || {
-                    (1 + w..=RUNS)
-                        .step_by(threads as usize)
-                        .map(|seed| {
-                            let mut sc = Scenario::sea(seed);
-                            sc.duration_s = DURATION_S;
-                            let ctx = AlignmentConfig::at(sc.latitude_deg, sc.height_m)
-                                .context()
-                                .unwrap();
-                            (seed, judge_run(&sc, seed, methods, &ctx, &times).unwrap())
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        workers
-            .into_iter()
-            .flat_map(|w| w.join().unwrap())
-            .collect()
-    });
-    runs.sort_by_key(|(seed, _)| *seed);
+    let runs = monte_carlo_over("sea", RUNS, &specs, &times, DURATION_S);
     // Per method, time and angle: runs outside 3σ and RMS(e/σ).
     let consistency = |m: usize, ti: usize, angle: usize| {
         let z: Vec<f64> = runs
             .iter()
-            .map(|(_, j)| {
+            .map(|j| {
                 let j = j[m][ti].expect("an estimate");
                 j.error[angle] / j.sigma[angle]
             })
