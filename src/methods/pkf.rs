@@ -41,8 +41,9 @@ pub struct PkfConfig {
     /// amplitudes) are identified; they are then carried as tuned oscillators (0 = not identified).
     pub sway_window_s: f64,
     /// The tilt walk's share on each axis follows the up direction in b0 as gravity turns with the
-    /// Earth (true, the default), or stays at the first epoch's (false: the release before, kept
-    /// for comparison; docs/long-runs.md).
+    /// Earth (true: the 4 h yaw noise falls from 32.8″ to 20.5″ on `static`), or stays at the first
+    /// epoch's (false, the default: with the share following u(t) the noise-free 4 h run ends 59″
+    /// off where the limit allows 52.5 ± 4.2″, tests/long_run.rs; docs/long-runs.md).
     pub follow_up: bool,
 }
 
@@ -54,7 +55,7 @@ impl Default for PkfConfig {
             interval_s: 1.0,
             sway: None,
             sway_window_s: 60.0,
-            follow_up: true,
+            follow_up: false,
         }
     }
 }
