@@ -374,3 +374,72 @@ fn strict_refuses_dirty_input_and_a_daemon_config_is_read_offline() {
     assert!(err.contains("--domain applies to trad and oba"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn at_any_rate_the_truth_meets_the_attitude_rows_on_the_half_seconds() {
+    let dir = temp_dir("truth125");
+    let imu = simulated_with(&dir, &["--duration", "20", "--rate", "125"]);
+    let truth = sins_align::io::read_truth_csv(std::io::BufReader::new(
+        std::fs::File::open(dir.join("truth.csv")).unwrap(),
+    ))
+    .unwrap();
+    // 125 Hz: half a second is 62.5 samples, yet the rows are on the half seconds, up to the last sample.
+    let times: Vec<f64> = truth.iter().map(|r| r.0).collect();
+    assert_eq!(times.len(), 41);
+    assert!(times.iter().enumerate().all(|(k, &t)| t == k as f64 * 0.5));
+    let att = dir.join("att.csv");
+    let (code, _, err) = align(&[
+        "--input",
+        imu.to_str().unwrap(),
+        "--interval",
+        "5",
+        "--output",
+        att.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let errors = |at: &str| {
+        let out = sins_align()
+            .args(["errors", "--truth"])
+            .arg(dir.join("truth.csv"))
+            .args(["--at", at])
+            .arg(&att)
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        (
+            String::from_utf8(out.stdout).unwrap(),
+            String::from_utf8(out.stderr).unwrap(),
+        )
+    };
+    // A row at 10 s meets a truth row: nothing is interpolated.
+    let (table, note) = errors("10");
+    assert!(table.contains("| 10 |") && note.is_empty(), "{table}{note}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn compare_runs_at_another_rate() {
+    let out = sins_align()
+        .args([
+            "compare",
+            "--scenario",
+            "sea",
+            "--runs",
+            "1",
+            "--duration",
+            "60",
+            "--rate",
+            "125",
+            "--methods",
+            "trad",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("--duration 60 --rate 125 (seeds 1..=1)"),
+        "{text}"
+    );
+    assert!(text.contains("| 60 | trad |"), "{text}");
+}

@@ -33,6 +33,13 @@ pub struct Args {
         help = ranges::DURATION_S.help("Length of each run, s (default: the scenario's 600 s); reported at 60, 120, 300, 600 s within it and at its end")
     )]
     duration: Option<f64>,
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_parser = ranges::RATE_HZ.parser(),
+        help = ranges::RATE_HZ.help("Sample rate of each run, Hz (default: the scenario's 200 Hz)")
+    )]
+    rate: Option<f64>,
     /// First noise seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -75,6 +82,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let mut s = Scenario::for_run(&a.scenario, seed)?;
         if let Some(d) = a.duration {
             s.duration_s = d;
+        }
+        if let Some(r) = a.rate {
+            s.rate_hz = r;
         }
         Ok(s)
     };
@@ -226,8 +236,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
 
     println!(
-        "## compare --scenario {} --runs {} --duration {} (seeds {}..={}), errors in arcsec (estimate - truth)\n",
-        a.scenario, a.runs, duration_s, a.seed, last_seed
+        "## compare --scenario {} --runs {} --duration {}{} (seeds {}..={}), errors in arcsec (estimate - truth)\n",
+        a.scenario,
+        a.runs,
+        duration_s,
+        a.rate.map(|r| format!(" --rate {r}")).unwrap_or_default(),
+        a.seed,
+        last_seed
     );
     if a.scenario == SEA {
         println!("Every run is its own sea state (`sins-align simulate --scenario sea --seed N` writes it to scenario.toml): its own latitude, attitude, sway and sensor biases, judged against its own limit. *ratio* = sqrt(mean over runs of (error / the run's limit_rms)²); the *limit* row gives the RMS over runs of limit_rms.\n");

@@ -77,6 +77,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 truth_last
             )
         })?;
+        if !on_a_row(&truth, row.t) {
+            eprintln!(
+                "note: t = {} s (row of {}) falls between two rows of {}: the truth there is \
+                 interpolated linearly, which under sway can be off by more than the error measured",
+                row.t,
+                path.display(),
+                a.truth.display()
+            );
+        }
         let e = euler_error(&euler_to_dcm(&att), &euler_to_dcm(&true_att)) / ARCSEC;
         table.push(format!(
             "| {} | {} | {:.3} | {:.3} | {:.3} |",
@@ -89,6 +98,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     println!("{}", table.join("\n"));
     Ok(())
+}
+
+/// Whether the truth has a row at t.
+fn on_a_row(truth: &[(f64, Euler)], t: f64) -> bool {
+    let k = truth.partition_point(|r| r.0 < t - TIME_TOLERANCE_S);
+    truth
+        .get(k)
+        .is_some_and(|r| (r.0 - t).abs() <= TIME_TOLERANCE_S)
 }
 
 /// Truth at t, linear between rows (yaw differences wrapped), rad.

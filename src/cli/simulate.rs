@@ -38,8 +38,22 @@ pub struct Args {
     out: PathBuf,
 }
 
-/// The truth is written at this interval, s.
+/// The truth is written at the multiples of this interval, s.
 const TRUTH_INTERVAL_S: f64 = 0.5;
+
+/// The times of the truth rows, s: every multiple of [`TRUTH_INTERVAL_S`] from 0 to the last
+/// sample at `end_s`, then `end_s` itself. The truth is analytic, so the rows need not fall on
+/// samples: an attitude row at a whole multiple of the interval meets a truth row at any rate
+/// (at 125 Hz a row every 63 samples fell at 0.504 s steps, and `errors` interpolated across
+/// sway of 3 s periods, an error of minutes of arc).
+fn truth_times(end_s: f64) -> impl Iterator<Item = f64> {
+    // A time within a nanosecond of the end (the rows carry nanosecond times) is the end.
+    let steps = ((end_s + 1e-9) / TRUTH_INTERVAL_S).floor() as u64;
+    let end_on_grid = end_s - steps as f64 * TRUTH_INTERVAL_S <= 1e-9;
+    (0..=steps)
+        .map(|k| k as f64 * TRUTH_INTERVAL_S)
+        .chain((!end_on_grid).then_some(end_s))
+}
 
 /// Writes DIR/imu.csv, DIR/truth.csv and DIR/scenario.toml: all three or, on any failure, none
 /// (files already there are left as they were, a directory the run created is removed).
@@ -68,14 +82,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ),
     ];
     let kind = scenario.output_kind();
-    let truth_step = (TRUTH_INTERVAL_S * scenario.rate_hz).round().max(1.0) as u64;
-    let truth: Vec<_> = (0..=sim.len() / truth_step)
-        .map(|k| {
-            let t = (k * truth_step) as f64 / scenario.rate_hz;
-            (t, sim.truth(t))
-        })
-        .collect();
     let n = sim.len();
+    let truth: Vec<_> = truth_times(n as f64 / scenario.rate_hz)
+        .map(|t| (t, sim.truth(t)))
+        .collect();
 
     let mut imu = AtomicFile::create(&imu_path)?;
     write_imu_csv(&mut imu, &comments, kind, sim)
@@ -99,4 +109,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         imu_path.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::truth_times;
+
+    #[test]
+    fn the_truth_is_on_the_half_seconds_and_at_the_last_sample() {
+        let at = |end: f64| truth_times(end).collect::<Vec<_>>();
+        assert_eq!(at(1.5), [0.0, 0.5, 1.0, 1.5]);
+        // 125 Hz, 1.6 s: 200 samples, the last at 1.6 s, off the grid.
+        assert_eq!(at(200.0 / 125.0), [0.0, 0.5, 1.0, 1.5, 1.6]);
+        // 300 s at 125 Hz: 601 rows on the grid, the last one the last sample.
+        let rows = at(37_500.0 / 125.0);
+        assert_eq!((rows.len(), rows[480], rows[600]), (601, 240.0, 300.0));
+    }
 }
