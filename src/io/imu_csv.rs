@@ -5,6 +5,8 @@
 //! `t,gx,gy,gz,ax,ay,az` (rates in rad/s and specific force in m/s²). Body frame Right-Forward-Up,
 //! unless the reader is told another convention ([`ImuCsvReader::with_convention`]: FRD or FLU
 //! axes, °/s, °/h, g), which it converts each row from as it parses it.
+//! Names match whatever their case. Cells are separated by commas, or, in a file whose header has
+//! no comma, by semicolons or tabs (as the header's are).
 //! A UTF-8 byte-order mark and CRLF line ends are accepted. A comment before the header may carry
 //! the site and rate as `key=value` words: `latitude_deg=34 height_m=0 rate_hz=200`.
 //!
@@ -70,6 +72,8 @@ struct Layout {
     index: [usize; 7],
     names: [&'static str; 7],
     width: usize,
+    /// The byte between cells: `,`, or `;` or a tab where the header has no comma.
+    delimiter: u8,
     /// How the gyro and accelerometer cells are logged.
     convention: ImuConvention,
 }
@@ -95,11 +99,15 @@ fn read_header<R: BufRead>(
             }
         }
     };
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let delimiter = [b',', b';', b'\t']
+        .into_iter()
+        .find(|&d| header.as_bytes().contains(&d))
+        .unwrap_or(b',');
+    let cols: Vec<&str> = header.split(char::from(delimiter)).map(str::trim).collect();
     let find = |names: &[&'static str; 7]| -> Option<[usize; 7]> {
         let mut idx = [0; 7];
         for (k, n) in names.iter().enumerate() {
-            idx[k] = cols.iter().position(|c| c == n)?;
+            idx[k] = cols.iter().position(|c| c.eq_ignore_ascii_case(n))?;
         }
         Some(idx)
     };
@@ -122,6 +130,7 @@ fn read_header<R: BufRead>(
         index,
         names,
         width: cols.len(),
+        delimiter,
         convention: ImuConvention::default(),
     };
     Ok((line_no, layout, metadata))
@@ -141,11 +150,11 @@ impl Layout {
         let bytes = trimmed.as_bytes();
         let mut start = 0;
         loop {
-            // A plain scan: fields are short, and `,` is one byte, so every cut is a char
-            // boundary.
+            // A plain scan: fields are short, and the delimiter is one ASCII byte, so every
+            // cut is a char boundary.
             let end = bytes[start..]
                 .iter()
-                .position(|&b| b == b',')
+                .position(|&b| b == self.delimiter)
                 .map_or(bytes.len(), |i| start + i);
             for (k, &i) in self.index.iter().enumerate() {
                 if i == fields {
@@ -648,6 +657,30 @@ mod tests {
         );
         let sample = s[1].to_sample().unwrap();
         assert_eq!((sample.t, sample.dt), (0.02, 0.01));
+    }
+
+    #[test]
+    fn semicolons_tabs_and_upper_case_names_read_as_the_comma_file() {
+        let plain = "t,dtx,dty,dtz,dvx,dvy,dvz\n0.01,1,2,3,4,5,6\n0.02,1.5,2,3,4,5,-6\n";
+        let want = read(plain).unwrap();
+        for (from, to) in [(",", ";"), (",", "\t"), (",", " ; ")] {
+            let text = plain.replace(from, to).replacen("t;", "T;", 1);
+            assert_eq!(read(&text).unwrap(), want, "{text:?}");
+            assert_eq!(
+                read_in_chunks(text.as_bytes(), 7).unwrap(),
+                want,
+                "{text:?}"
+            );
+        }
+        let upper = plain.replacen("t,dtx,dty", "T, DTX,Dty", 1);
+        assert_eq!(read(&upper).unwrap(), want);
+        // A comma in a semicolon file is a cell that is not a number (a decimal comma), named.
+        let err = read("t;dtx;dty;dtz;dvx;dvy;dvz\n0.01;1,5;2;3;4;5;6\n").unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("column 'dtx': '1,5' is not a number"),
+            "{err}"
+        );
     }
 
     #[test]
