@@ -418,7 +418,7 @@ fn at_any_rate_the_truth_meets_the_attitude_rows_on_the_half_seconds() {
 }
 
 #[test]
-fn compare_runs_at_another_rate() {
+fn compare_and_simulate_run_at_another_rate_and_site() {
     let out = sins_align()
         .args([
             "compare",
@@ -430,6 +430,8 @@ fn compare_runs_at_another_rate() {
             "60",
             "--rate",
             "125",
+            "--latitude",
+            "-75",
             "--methods",
             "trad",
         ])
@@ -438,8 +440,52 @@ fn compare_runs_at_another_rate() {
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(
-        text.contains("--duration 60 --rate 125 (seeds 1..=1)"),
+        text.contains("--duration 60 --rate 125 --latitude -75 (seeds 1..=1)"),
         "{text}"
     );
     assert!(text.contains("| 60 | trad |"), "{text}");
+    // simulate: the site and the rate in the CSV's comment and in scenario.toml, the sea state's
+    // other draws as the seed gives them.
+    let dir = temp_dir("site-rate");
+    let (drawn, moved) = (dir.join("drawn"), dir.join("moved"));
+    for (out, extra) in [
+        (&drawn, &[][..]),
+        (&moved, &["--latitude", "-75", "--rate", "125"][..]),
+    ] {
+        let st = sins_align()
+            .args([
+                "simulate",
+                "--scenario",
+                "sea",
+                "--seed",
+                "5",
+                "--duration",
+                "6",
+            ])
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .status()
+            .unwrap();
+        assert!(st.success());
+    }
+    let imu = std::fs::read_to_string(moved.join("imu.csv")).unwrap();
+    assert!(
+        imu.contains("latitude_deg=-75 height_m=0 rate_hz=125"),
+        "{imu}"
+    );
+    let toml_of = |d: &std::path::Path| std::fs::read_to_string(d.join("scenario.toml")).unwrap();
+    let (a, b) = (toml_of(&drawn), toml_of(&moved));
+    assert!(
+        b.contains("latitude_deg = -75.0") && b.contains("rate_hz = 125.0"),
+        "{b}"
+    );
+    let same = |t: &str| -> Vec<String> {
+        t.lines()
+            .filter(|l| !l.starts_with("latitude_deg") && !l.starts_with("rate_hz"))
+            .map(str::to_owned)
+            .collect()
+    };
+    assert_eq!(same(&a), same(&b));
+    std::fs::remove_dir_all(&dir).unwrap();
 }

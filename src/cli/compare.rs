@@ -40,6 +40,13 @@ pub struct Args {
         help = ranges::RATE_HZ.help("Sample rate of each run, Hz (default: the scenario's 200 Hz)")
     )]
     rate: Option<f64>,
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_parser = ranges::LATITUDE_DEG.parser(),
+        help = ranges::LATITUDE_DEG.help("Site latitude of each run, deg north (default: the scenario's; each sea state's other draws stay as its seed gives them)")
+    )]
+    latitude: Option<f64>,
     /// First noise seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -85,6 +92,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         if let Some(r) = a.rate {
             s.rate_hz = r;
+        }
+        if let Some(l) = a.latitude {
+            s.latitude_deg = l;
         }
         Ok(s)
     };
@@ -240,7 +250,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.scenario,
         a.runs,
         duration_s,
-        a.rate.map(|r| format!(" --rate {r}")).unwrap_or_default(),
+        a.rate.map(|r| format!(" --rate {r}")).unwrap_or_default()
+            + &a.latitude
+                .map(|l| format!(" --latitude {l}"))
+                .unwrap_or_default(),
         a.seed,
         last_seed
     );

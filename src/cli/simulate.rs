@@ -26,6 +26,13 @@ pub struct Args {
         help = ranges::RATE_HZ.help("Sample rate, Hz (default 200)")
     )]
     rate: Option<f64>,
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_parser = ranges::LATITUDE_DEG.parser(),
+        help = ranges::LATITUDE_DEG.help("Site latitude, deg north (default: the scenario's; a sea state's other draws stay as its seed gives them)")
+    )]
+    latitude: Option<f64>,
     /// Noise seed (for sea also the seed of the sea state).
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -64,6 +71,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     if let Some(r) = a.rate {
         scenario.rate_hz = r;
+    }
+    if let Some(l) = a.latitude {
+        scenario.latitude_deg = l;
     }
     if a.rates {
         scenario.output = "rate".into();
