@@ -135,6 +135,17 @@ impl Counters {
         self.rejected_total() > 0 || self.gaps > 0 || self.restarts > 0
     }
 
+    /// What to check when a tenth or more of the records had an interval off the expected one:
+    /// timestamps that jitter (stamped by a logging host rather than the sensor) or a rate
+    /// that is not the one configured.
+    pub fn interval_hint(&self) -> Option<&'static str> {
+        (self.rejected(Reject::BadInterval) * 10 >= self.received && self.received > 0).then_some(
+            "a tenth or more of the records had an interval off the expected one by more than \
+             [input] interval_tolerance: if the timestamps jitter (stamped by the logging host) \
+             while the sensor samples uniformly, raise it (up to 0.5); else check the rate",
+        )
+    }
+
     /// One line: `received N, accepted N, rejected N (reason N, ...), gaps N (N missing samples), restarts N`.
     pub fn summary(&self) -> String {
         let reasons: Vec<String> = Reject::ALL
@@ -947,6 +958,30 @@ mod tests {
         );
         assert_eq!((c.gaps, c.missing_samples, c.restarts), (0, 0, 0));
         assert!(!c.eventful());
+    }
+
+    #[test]
+    fn jittering_timestamps_are_named_as_the_likely_cause() {
+        let (mut clean, mut jittered) = (policy(), policy());
+        let (mut last_ns, mut lcg) = (0, 1u64);
+        for k in 0..1000 {
+            clean.check(&record(k, k));
+            // ±1 ms of stamping jitter on a 5 ms interval: the interval varies by up to ±40 %.
+            lcg = lcg.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            let t_ns = (k + 1) * DT + (lcg >> 33) % 2_000_001 - 1_000_000;
+            let mut r = at(record(k, k), t_ns);
+            r.dt_ns = t_ns.saturating_sub(last_ns).max(1);
+            last_ns = t_ns;
+            jittered.check(&r);
+        }
+        assert_eq!(clean.counters().interval_hint(), None);
+        let c = jittered.counters();
+        assert!(
+            c.rejected(Reject::BadInterval) * 10 >= c.received,
+            "{}",
+            c.summary()
+        );
+        assert!(c.interval_hint().unwrap().contains("interval_tolerance"));
     }
 
     #[test]

@@ -396,6 +396,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             counters.summary()
         );
     }
+    if let Some(hint) = counters.interval_hint() {
+        eprintln!("sins-align align: {}: {hint}", a.input.display());
+    }
     if counters.accepted == 0 && counters.received > 0 {
         bail!(
             "every record of {} was rejected ({}); see README, \"Failure behaviour\"",
