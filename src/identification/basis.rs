@@ -51,17 +51,25 @@ pub enum Model {
     },
 }
 
-/// Reconstructed dual vector: references r_k in i0 and weights w_k with observation o_k = X·w_k in b0.
+/// One vector of the reconstructed dual vector: a reference r in i0 and the weights w giving its
+/// observation o = X·w in b0.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Pairs {
-    /// First reference vector, i0.
-    pub r1: Vector3<f64>,
-    /// Weights giving the first observation from the parameter matrix.
-    pub w1: [f64; MAX_PARAMS],
-    /// Second reference vector, i0.
-    pub r2: Vector3<f64>,
-    /// Weights giving the second observation.
-    pub w2: [f64; MAX_PARAMS],
+pub struct Pair {
+    /// Reference vector, i0.
+    pub r: Vector3<f64>,
+    /// Weights giving the observation from the parameter matrix.
+    pub w: [f64; MAX_PARAMS],
+}
+
+/// A [`Model`] with what depends on T_n alone computed once: each column's value at T_n, which
+/// normalises the regressor and every weight (§5.1, "Conditioning"). Its methods evaluate the basis
+/// at t; a caller that does so every epoch holds one instead of going through [`Model::regressor`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Basis {
+    model: Model,
+    /// The columns' values at T_n in the regressor's order (1 where a column is not normalised,
+    /// T_n for each τ = t/T_n of the power basis).
+    at_tn: [f64; MAX_PARAMS],
 }
 
 impl Model {
@@ -171,29 +179,62 @@ impl Model {
         ]))
     }
 
-    /// Regressor H(t), t since t0 in s.
+    /// Regressor H(t), t since t0 in s (through a [`Basis`] built for the call: a caller that
+    /// evaluates it every epoch holds the [`Basis`]).
     pub fn regressor(&self, t: f64) -> [f64; MAX_PARAMS] {
-        match *self {
-            Model::PolyVelocity { tn } => {
-                let tau = t / tn;
-                [tau, tau * tau, tau * tau * tau, 0.0, 0.0, 0.0, 0.0]
-            }
+        self.basis().regressor(t)
+    }
+
+    /// The model with its normalisers at T_n computed.
+    pub fn basis(&self) -> Basis {
+        let at_tn = match *self {
+            Model::PolyVelocity { tn } => [tn, tn, tn, 1.0, 1.0, 1.0, 1.0],
             Model::TrigVelocity { tn, .. } => {
-                let (g, s) = (trig_velocity(OMEGA_IE * t), trig_velocity(OMEGA_IE * tn));
-                [g[0] / s[0], g[1] / s[1], g[2] / s[2], 1.0, 0.0, 0.0, 0.0]
+                let s = trig_velocity(OMEGA_IE * tn);
+                [s[0], s[1], s[2], 1.0, 1.0, 1.0, 1.0]
             }
             Model::TrigPosition { tn, .. } => {
-                let (x, xn) = (OMEGA_IE * t, OMEGA_IE * tn);
-                let (g, s) = (trig_position(x), trig_position(xn));
-                let (r, rn) = (rate_position(x), rate_position(xn));
+                let xn = OMEGA_IE * tn;
+                let (s, rn) = (trig_position(xn), rate_position(xn));
+                [s[0], s[1], s[2], s[3], 1.0, rn[0], rn[1]]
+            }
+        };
+        Basis {
+            model: *self,
+            at_tn,
+        }
+    }
+}
+
+impl Basis {
+    /// The model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// Regressor H(t), t since t0 in s.
+    pub fn regressor(&self, t: f64) -> [f64; MAX_PARAMS] {
+        let s = &self.at_tn;
+        match self.model {
+            Model::PolyVelocity { .. } => {
+                let tau = t / s[0];
+                [tau, tau * tau, tau * tau * tau, 0.0, 0.0, 0.0, 0.0]
+            }
+            Model::TrigVelocity { .. } => {
+                let g = trig_velocity(OMEGA_IE * t);
+                [g[0] / s[0], g[1] / s[1], g[2] / s[2], 1.0, 0.0, 0.0, 0.0]
+            }
+            Model::TrigPosition { .. } => {
+                let x = OMEGA_IE * t;
+                let (g, r) = (trig_position(x), rate_position(x));
                 [
                     g[0] / s[0],
                     g[1] / s[1],
                     g[2] / s[2],
                     g[3] / s[3],
                     1.0,
-                    r[0] / rn[0],
-                    r[1] / rn[1],
+                    r[0] / s[5],
+                    r[1] / s[6],
                 ]
             }
         }
@@ -202,25 +243,25 @@ impl Model {
     /// Weights of the reconstructed apparent velocity V̂^{b0}(t) = X·w (direction only: the sway offset
     /// terms are left out, and a common positive factor may be dropped).
     fn velocity_weights(&self, t: f64) -> [f64; MAX_PARAMS] {
-        match *self {
+        let s = &self.at_tn;
+        match self.model {
             Model::PolyVelocity { .. } => self.regressor(t),
-            Model::TrigVelocity { tn, .. } => {
-                let (g, s) = (trig_velocity(OMEGA_IE * t), trig_velocity(OMEGA_IE * tn));
+            Model::TrigVelocity { .. } => {
+                let g = trig_velocity(OMEGA_IE * t);
                 [g[0] / s[0], g[1] / s[1], g[2] / s[2], 0.0, 0.0, 0.0, 0.0]
             }
-            Model::TrigPosition { tn, .. } => {
+            Model::TrigPosition { .. } => {
                 // V̂ = dP̂/dt; d/dx of the position columns are the velocity columns (sin x − x, 1 − cos x, x).
-                let (x, xn) = (OMEGA_IE * t, OMEGA_IE * tn);
-                let (g, s) = (trig_velocity(x), trig_position(xn));
-                let (r, rn) = (rate_velocity(x), rate_position(xn));
+                let x = OMEGA_IE * t;
+                let (g, r) = (trig_velocity(x), rate_velocity(x));
                 [
                     g[0] / s[0],
                     g[1] / s[1],
                     g[2] / s[2],
                     0.0,
                     0.0,
-                    r[0] / rn[0],
-                    r[1] / rn[1],
+                    r[0] / s[5],
+                    r[1] / s[6],
                 ]
             }
         }
@@ -228,7 +269,7 @@ impl Model {
 
     /// Weights of the t → 0 direction of V̂ (eq. 18): the column that multiplies t to first order.
     fn initial_weights(&self) -> [f64; MAX_PARAMS] {
-        match self {
+        match self.model {
             Model::PolyVelocity { .. } => [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             Model::TrigVelocity { .. } | Model::TrigPosition { .. } => {
                 [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
@@ -238,13 +279,14 @@ impl Model {
 
     /// Weights of the modelled specific force f̂^{b0}(t) = dV̂/dt (direction only).
     fn force_weights(&self, t: f64) -> [f64; MAX_PARAMS] {
-        match *self {
-            Model::PolyVelocity { tn } => {
-                let tau = t / tn;
+        let s = &self.at_tn;
+        match self.model {
+            Model::PolyVelocity { .. } => {
+                let tau = t / s[0];
                 [1.0, 2.0 * tau, 3.0 * tau * tau, 0.0, 0.0, 0.0, 0.0]
             }
-            Model::TrigVelocity { tn, .. } => {
-                let (x, s) = (OMEGA_IE * t, trig_velocity(OMEGA_IE * tn));
+            Model::TrigVelocity { .. } => {
+                let x = OMEGA_IE * t;
                 [
                     (x.cos() - 1.0) / s[0],
                     x.sin() / s[1],
@@ -255,36 +297,38 @@ impl Model {
                     0.0,
                 ]
             }
-            Model::TrigPosition { tn, .. } => {
-                let (x, xn) = (OMEGA_IE * t, OMEGA_IE * tn);
-                let s = trig_position(xn);
-                let (r, rn) = (rate_force(x), rate_position(xn));
+            Model::TrigPosition { .. } => {
+                let x = OMEGA_IE * t;
+                let r = rate_force(x);
                 [
                     (x.cos() - 1.0) / s[0],
                     x.sin() / s[1],
                     1.0 / s[2],
                     0.0,
                     0.0,
-                    r[0] / rn[0],
-                    r[1] / rn[1],
+                    r[0] / s[5],
+                    r[1] / s[6],
                 ]
             }
         }
     }
 
-    /// The reconstructed pairs at t2 (eq. 17), with the first vector at t2/2, at t0 (eq. 18) or the
-    /// modelled specific force at t2.
-    pub fn pairs(&self, earth: &Earth, t2: f64, first: FirstVector) -> Pairs {
-        let (r1, w1) = match first {
+    /// The first reconstructed pair at t2: the first vector at t2/2, at t0 (eq. 18) or the modelled
+    /// specific force at t2.
+    pub fn first_pair(&self, earth: &Earth, t2: f64, first: FirstVector) -> Pair {
+        let (r, w) = match first {
             FirstVector::Half => (earth.v_i0(t2 / 2.0), self.velocity_weights(t2 / 2.0)),
             FirstVector::Initial => (earth.f_i0(0.0), self.initial_weights()),
             FirstVector::Current => (earth.f_i0(t2), self.force_weights(t2)),
         };
-        Pairs {
-            r1,
-            w1,
-            r2: earth.v_i0(t2),
-            w2: self.velocity_weights(t2),
+        Pair { r, w }
+    }
+
+    /// The second reconstructed pair at t2 (eq. 17): the apparent velocity at t2.
+    pub fn second_pair(&self, earth: &Earth, t2: f64) -> Pair {
+        Pair {
+            r: earth.v_i0(t2),
+            w: self.velocity_weights(t2),
         }
     }
 }

@@ -195,11 +195,21 @@ impl AxisSnapshot {
         (0..self.n).map(|j| self.x[j] * w[j]).sum()
     }
 
-    /// wᵀ P_i w · noise_var, the variance of X̂_i · w.
+    /// wᵀ P_i w · noise_var, the variance of X̂_i · w. The terms of zero weights (the sway offsets
+    /// in the reconstruction's weights) are zero and left out: the sum is the same, in half the
+    /// operations for the position model's first vector (evaluated every epoch).
     pub fn quadratic_form(&self, w: &[f64; MAX_PARAMS]) -> f64 {
+        let mut active = [0; MAX_PARAMS];
+        let mut m = 0;
+        for j in 0..self.n {
+            if w[j] != 0.0 {
+                active[m] = j;
+                m += 1;
+            }
+        }
         let mut q = 0.0;
-        for a in 0..self.n {
-            for b in 0..self.n {
+        for &a in &active[..m] {
+            for &b in &active[..m] {
                 q += w[a] * self.p[a][b] * w[b];
             }
         }

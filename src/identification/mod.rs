@@ -12,7 +12,7 @@ pub mod filter;
 pub mod fusion;
 pub mod sway;
 
-pub use basis::{Domain, Model, MAX_PARAMS};
+pub use basis::{Basis, Domain, Model, Pair, MAX_PARAMS};
 pub use coloured::{ColouredFilter, MAX_AR_ORDER};
 pub use filter::{AxisFilter, AxisSnapshot, Disturbance, NoiseLaw, SwayBand, SwayLines};
 
@@ -51,16 +51,20 @@ pub struct Fused {
 /// when a covariance is singular. It depends only on the snapshots, so a caller computes it once per
 /// measurement update rather than once per epoch.
 pub fn fuse_axes(
-    model: &Model,
+    basis: &Basis,
     earth: &Earth,
     axes: &[AxisSnapshot; 3],
     t: f64,
     first: FirstVector,
 ) -> Option<Fused> {
+    let model = basis.model();
     let a = model.rotation_coefficients(earth)?;
-    let pairs = model.pairs(earth, t, first);
+    let (p1, p2) = (
+        basis.first_pair(earth, t, first),
+        basis.second_pair(earth, t),
+    );
     let obs = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].dot_x(w));
-    let start = triad(&pairs.r1, &pairs.r2, &obs(&pairs.w1), &obs(&pairs.w2))?;
+    let start = triad(&p1.r, &p2.r, &obs(&p1.w), &obs(&p2.w))?;
     let a_lat = model.latitude_coefficients(earth)?;
     let a_rate = model.rate_coefficients(earth);
     let (c_i0_to_b0, cov, coefficients) = fusion::fuse(
@@ -84,17 +88,17 @@ pub fn fuse_axes(
 /// relative), propagated to the tilt of the first vector and the rotation of the second about it.
 /// With `fused` (from [`fuse_axes`] on the same snapshots), the heading comes from the
 /// rotation-constrained fusion of the three axes and the first vector still sets the level.
+/// `first` is the first reconstructed pair at t2 ([`Basis::first_pair`]).
 pub fn reconstruct(
-    model: &Model,
+    basis: &Basis,
     earth: &Earth,
     axes: &[AxisSnapshot; 3],
     t2: f64,
-    first: FirstVector,
+    first: &Pair,
     fused: Option<&Fused>,
 ) -> Option<(Matrix3<f64>, Vector3<f64>)> {
-    let pairs = model.pairs(earth, t2, first);
     let obs = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].dot_x(w));
-    let o1 = obs(&pairs.w1);
+    let o1 = obs(&first.w);
     if let Some(Fused {
         c_i0_to_b0, cov, ..
     }) = fused
@@ -102,7 +106,7 @@ pub fn reconstruct(
         // The second pair is the polar axis: the axis gravity is seen to turn about in b0 (§6.5). It
         // does not move with the Earth's rotation, so a rate off by the gyro bias does not turn it.
         let polar = Vector3::z();
-        let c = triad(&pairs.r1, &polar, &o1, &(c_i0_to_b0 * polar))?;
+        let c = triad(&first.r, &polar, &o1, &(c_i0_to_b0 * polar))?;
         // δ is a rotation in i0; it turns the axis's horizontal part (length cos L) about up at t2 by
         // −δ·x(t2)/cos L, with x(t2) the equatorial axis under the site at t2.
         let (sx, cx) = (crate::earth::OMEGA_IE * t2).sin_cos();
@@ -116,12 +120,13 @@ pub fn reconstruct(
         return Some((c, sigma));
     }
     // Only the unfused path uses the second reconstructed vector.
-    let o2 = obs(&pairs.w2);
-    let c_b0_to_i0 = triad(&pairs.r1, &pairs.r2, &o1, &o2)?;
+    let second = basis.second_pair(earth, t2);
+    let o2 = obs(&second.w);
+    let c_b0_to_i0 = triad(&first.r, &second.r, &o1, &o2)?;
 
     // Formal uncertainty: independent axes, var(o_k)_i = w_kᵀ P_i w_k · s_i².
     let var = |w: &[f64; MAX_PARAMS]| Vector3::from_fn(|i, _| axes[i].quadratic_form(w));
-    let (var1, var2) = (var(&pairs.w1), var(&pairs.w2));
+    let (var1, var2) = (var(&first.w), var(&second.w));
     let u = o1.normalize();
     let o2_perp = o2 - u * o2.dot(&u);
     let m = u.cross(&o2_perp).normalize();

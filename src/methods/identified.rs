@@ -15,7 +15,8 @@ use super::{estimate_from, noise_floor, Estimate, SensorBiases, SensorNoise, Sol
 use crate::attitude::skew;
 use crate::earth::Earth;
 use crate::identification::{
-    fuse_axes, reconstruct, AxisSnapshot, Disturbance, FirstVector, Fused, Model, NoiseLaw,
+    fuse_axes, reconstruct, AxisSnapshot, Basis, Disturbance, FirstVector, Fused, Model, NoiseLaw,
+    MAX_PARAMS,
 };
 use crate::mechanisation::Epoch;
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
@@ -43,6 +44,8 @@ pub struct IdentificationConfig {
 /// Stage 3 of an identification method: keeps the latest epoch and axis snapshots.
 pub struct Identified {
     config: IdentificationConfig,
+    /// The configuration's model with its normalisers at T_n, for the per-epoch reconstruction.
+    basis: Basis,
     earth: Earth,
     biases: SensorBiases,
     start_s: f64,
@@ -50,6 +53,8 @@ pub struct Identified {
     epoch: Option<Epoch>,
     /// The latest snapshots of the three axes (updated every measurement interval).
     axes: Option<[AxisSnapshot; 3]>,
+    /// Their pooled innovations' variance factor ([`fit_factor`]), with the snapshots.
+    innovations: f64,
     /// Their fusion, when the method fuses (recomputed with the snapshots, not per epoch).
     fused: Option<Fused>,
     /// The fusion's variance factor for the heading's σ ([`fusion_variance_factor`]), with the
@@ -67,12 +72,14 @@ impl Identified {
         start_s: f64,
     ) -> Self {
         Identified {
+            basis: config.model.basis(),
             config,
             earth,
             biases,
             start_s,
             epoch: None,
             axes: None,
+            innovations: 1.0,
             fused: None,
             fusion_factor: None,
         }
@@ -88,9 +95,10 @@ impl Solver for Identified {
         self.epoch = Some(*epoch);
         if let Some(axes) = axes {
             self.axes = Some(*axes);
+            self.innovations = fit_factor(axes);
             if self.config.fused {
                 let c = &self.config;
-                self.fused = fuse_axes(&c.model, &self.earth, axes, epoch.t, c.first);
+                self.fused = fuse_axes(&self.basis, &self.earth, axes, epoch.t, c.first);
                 if c.disturbance.is_some() {
                     self.fusion_factor = self
                         .fused
@@ -107,12 +115,13 @@ impl Solver for Identified {
             return None;
         }
         let c = &self.config;
+        let first = self.basis.first_pair(&self.earth, epoch.t, c.first);
         let (c_b0_to_i0, mut sigma) = reconstruct(
-            &c.model,
+            &self.basis,
             &self.earth,
             axes,
             epoch.t,
-            c.first,
+            &first,
             if c.fused {
                 Some(self.fused.as_ref()?)
             } else {
@@ -121,7 +130,7 @@ impl Solver for Identified {
         )?;
         if c.fused {
             // The level comes from the first vector alone: its σ is that vector's, not the fusion's.
-            let level = first_vector_tilt_sigma(&c.model, &self.earth, axes, epoch.t, c.first)?;
+            let level = first_vector_tilt_sigma(axes, &first.w)?;
             sigma[0] = level[0];
             sigma[1] = level[1];
         }
@@ -130,7 +139,7 @@ impl Solver for Identified {
                 arw: d.arw,
                 vrw: d.vrw,
             };
-            let innovations = fit_factor(axes);
+            let innovations = self.innovations;
             // The heading also answers to the fusion's own misfit (the three axes against one rotation).
             let fusion = match &self.fused {
                 Some(_) if c.fused => self.fusion_factor?,
@@ -244,16 +253,9 @@ fn t_variance_factor(chi2: f64, dof: f64) -> f64 {
 /// The 1σ tilt of the first reconstructed vector o1 = X·w1 in b0 about the b0 right and forward axes
 /// (rad): the three axes are independent, var(o1)_i = w1ᵀ P_i w1, and a change δo1 tilts the unit
 /// vector u = o1/|o1| by u × δo1 / |o1|.
-fn first_vector_tilt_sigma(
-    model: &Model,
-    earth: &Earth,
-    axes: &[AxisSnapshot; 3],
-    t: f64,
-    first: FirstVector,
-) -> Option<[f64; 2]> {
-    let w1 = model.pairs(earth, t, first).w1;
-    let o1 = Vector3::from_fn(|i, _| axes[i].dot_x(&w1));
-    let var = Vector3::from_fn(|i, _| axes[i].quadratic_form(&w1));
+fn first_vector_tilt_sigma(axes: &[AxisSnapshot; 3], w1: &[f64; MAX_PARAMS]) -> Option<[f64; 2]> {
+    let o1 = Vector3::from_fn(|i, _| axes[i].dot_x(w1));
+    let var = Vector3::from_fn(|i, _| axes[i].quadratic_form(w1));
     let u = o1.try_normalize(0.0)?;
     let m = skew(&u) / o1.norm();
     let cov = m * Matrix3::from_diagonal(&var) * m.transpose();
@@ -263,7 +265,6 @@ fn first_vector_tilt_sigma(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::identification::MAX_PARAMS;
 
     fn axis(nis_sum: f64, updates: u64) -> AxisSnapshot {
         AxisSnapshot {
