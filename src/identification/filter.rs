@@ -452,19 +452,28 @@ impl AxisFilter {
                 ],
             ),
         };
+        // Φ and Q are block-diagonal on the disturbance states: the tilt walk, the band, a rotation
+        // per line.
         let tilt = self.tilt_states(domain);
-        let mut phi = [[0.0; MAX_DIST]; MAX_DIST];
-        let mut q = [[0.0; MAX_DIST]; MAX_DIST];
-        for a in 0..tilt {
-            phi[a][..tilt].copy_from_slice(&phi3[a][..tilt]);
-            q[a][..tilt].copy_from_slice(&q3[a][..tilt]);
-        }
+        let mut blocks = [Block::default(); 2 + MAX_LINES];
+        blocks[0] = Block {
+            first: 0,
+            size: tilt,
+            phi: phi3,
+            q: q3,
+        };
+        let mut count = 1;
         if let Some(band) = sway {
             let (ps, qs) = band.discrete(dt);
-            for a in 0..2 {
-                phi[tilt + a][tilt..tilt + 2].copy_from_slice(&ps[a]);
-                q[tilt + a][tilt..tilt + 2].copy_from_slice(&qs[a]);
-            }
+            let pad =
+                |m: [[f64; 2]; 2]| [[m[0][0], m[0][1], 0.0], [m[1][0], m[1][1], 0.0], [0.0; 3]];
+            blocks[count] = Block {
+                first: tilt,
+                size: 2,
+                phi: pad(ps),
+                q: pad(qs),
+            };
+            count += 1;
         }
         if let Some(ls) = &self.lines {
             // Each phasor turns by ω dt. Its amplitude in b0 changes as the Earth turns the ship's
@@ -473,40 +482,43 @@ impl AxisFilter {
             let base = self.line_offset() - o;
             for (j, l) in ls.lines[..ls.count].iter().enumerate() {
                 let (sn, cs) = (l.omega * dt).sin_cos();
-                let k = base + 2 * j;
-                phi[k][k] = cs;
-                phi[k][k + 1] = -sn;
-                phi[k + 1][k] = sn;
-                phi[k + 1][k + 1] = cs;
                 let qj = l.amplitude.powi(2) * (OMEGA_IE.powi(2) + l.omega_sigma.powi(2)) * t * dt;
-                q[k][k] = qj;
-                q[k + 1][k + 1] = qj;
+                blocks[count] = Block {
+                    first: base + 2 * j,
+                    size: 2,
+                    phi: [[cs, -sn, 0.0], [sn, cs, 0.0], [0.0; 3]],
+                    q: [[qj, 0.0, 0.0], [0.0, qj, 0.0], [0.0; 3]],
+                };
+                count += 1;
             }
         }
-        let m = self.dim - o;
-        // x_d ← Φ x_d.
-        let xd: [f64; MAX_DIST] =
-            std::array::from_fn(|a| (0..m).map(|b| phi[a][b] * self.x[o + b]).sum());
-        self.x[o..o + m].copy_from_slice(&xd[..m]);
-        // P ← Φ P Φᵀ + Q, with Φ the identity on the parameters.
-        let mut pn = self.p;
-        for r in 0..self.dim {
-            for a in 0..m {
-                pn[r][o + a] = (0..m).map(|b| self.p[r][o + b] * phi[a][b]).sum();
+        let dim = self.dim;
+        // x_d ← Φ x_d, P ← Φ P Φᵀ + Q, with Φ the identity on the parameters: each block turns its
+        // own entries (the other terms of the full products are zero), first its columns of P, then
+        // its rows.
+        for b in &blocks[..count] {
+            let lo = o + b.first;
+            let x = b.turn(|j| self.x[lo + j]);
+            self.x[lo..lo + b.size].copy_from_slice(&x[..b.size]);
+            for r in 0..dim {
+                let row = b.turn(|j| self.p[r][lo + j]);
+                self.p[r][lo..lo + b.size].copy_from_slice(&row[..b.size]);
             }
         }
-        let mut out = pn;
-        for a in 0..m {
-            for c in 0..self.dim {
-                out[o + a][c] = (0..m).map(|b| phi[a][b] * pn[o + b][c]).sum();
+        for b in &blocks[..count] {
+            let lo = o + b.first;
+            for c in 0..dim {
+                let column = b.turn(|j| self.p[lo + j][c]);
+                for a in 0..b.size {
+                    self.p[lo + a][c] = column[a];
+                }
+            }
+            for a in 0..b.size {
+                for j in 0..b.size {
+                    self.p[lo + a][lo + j] += b.q[a][j];
+                }
             }
         }
-        for a in 0..m {
-            for b in 0..m {
-                out[o + a][o + b] += q[a][b];
-            }
-        }
-        self.p = out;
     }
 
     /// One measurement update at time `t` (s since t0) with regressor `h` (first n entries) and
@@ -651,6 +663,32 @@ impl AxisFilter {
             nis_sum: self.nis_sum,
             updates: self.k,
         }
+    }
+}
+
+/// One diagonal block of the disturbance states' transition over a time update: Φ_B and Q_B of
+/// the `size` ≤ 3 states from `first` (counted from the first disturbance state).
+#[derive(Debug, Clone, Copy, Default)]
+struct Block {
+    first: usize,
+    size: usize,
+    phi: [[f64; 3]; 3],
+    q: [[f64; 3]; 3],
+}
+
+impl Block {
+    /// Φ_B v for the block's entries v_j = `v(j)`, each row summed in the order of the full product
+    /// Φ v.
+    fn turn(&self, v: impl Fn(usize) -> f64) -> [f64; 3] {
+        let k = self.size;
+        let v: [f64; 3] = std::array::from_fn(|j| if j < k { v(j) } else { 0.0 });
+        std::array::from_fn(|a| {
+            if a < k {
+                (0..k).map(|j| self.phi[a][j] * v[j]).sum()
+            } else {
+                0.0
+            }
+        })
     }
 }
 
