@@ -348,32 +348,75 @@ fn trig_position(x: f64) -> [f64; 4] {
     ]
 }
 
-/// Σ_{m ≥ m0} c(m)·x^{2m + odd}, the series of the rate columns below |x| = 1 (fourteen terms: the
-/// last is below 1e-20 of the first there).
-fn series(x: f64, m0: u32, odd: bool, c: impl Fn(f64) -> f64) -> f64 {
-    let x2 = x * x;
-    let mut power = x2.powi(m0 as i32) * if odd { x } else { 1.0 };
-    let mut factorial: f64 = (1..=(2 * m0 + u32::from(odd))).map(f64::from).product();
-    let mut sum = 0.0;
-    for m in m0..m0 + 14 {
-        let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
-        sum += sign * c(f64::from(m)) * power / factorial;
-        let k = f64::from(2 * m + u32::from(odd));
-        power *= x2;
-        factorial *= (k + 1.0) * (k + 2.0);
-    }
-    sum
+/// Terms of the rate columns' series below |x| = 1 (the last is below 1e-20 of the first there).
+const SERIES_TERMS: usize = 14;
+
+/// A series Σ_{m ≥ m0} (−1)^m c(m)·x^{2m + odd} / (2m + odd)! with c(m) = a + b·m: its first
+/// power and its coefficients, computed once (at compile time).
+struct Series {
+    m0: u32,
+    odd: bool,
+    coefficients: [f64; SERIES_TERMS],
 }
+
+impl Series {
+    const fn new(m0: u32, odd: bool, a: f64, b: f64) -> Series {
+        let first = 2 * m0 + odd as u32;
+        let mut factorial = 1.0;
+        let mut k = 2;
+        while k <= first {
+            factorial *= k as f64;
+            k += 1;
+        }
+        let mut coefficients = [0.0; SERIES_TERMS];
+        let mut i = 0;
+        while i < SERIES_TERMS {
+            let m = m0 + i as u32;
+            let sign = if m.is_multiple_of(2) { 1.0 } else { -1.0 };
+            coefficients[i] = sign * (a + b * m as f64) / factorial;
+            let k = (2 * m + odd as u32) as f64;
+            factorial *= (k + 1.0) * (k + 2.0);
+            i += 1;
+        }
+        Series {
+            m0,
+            odd,
+            coefficients,
+        }
+    }
+
+    /// The sum at x, by Horner's rule in x².
+    fn at(&self, x: f64) -> f64 {
+        let x2 = x * x;
+        let sum = self
+            .coefficients
+            .iter()
+            .rev()
+            .fold(0.0, |acc, c| acc * x2 + c);
+        sum * x2.powi(self.m0 as i32) * if self.odd { x } else { 1.0 }
+    }
+}
+
+/// The series of [`rate_position`], [`rate_velocity`] and [`rate_force`]: r1, r2 of each.
+const POSITION_SERIES: [Series; 2] = [
+    Series::new(3, false, 4.0, -2.0),
+    Series::new(2, true, 2.0, -2.0),
+];
+const VELOCITY_SERIES: [Series; 2] = [
+    Series::new(2, true, -2.0, 2.0),
+    Series::new(2, false, 2.0, -2.0),
+];
+const FORCE_SERIES: [Series; 2] = [
+    Series::new(2, false, -2.0, 2.0),
+    Series::new(1, true, 0.0, 2.0),
+];
 
 /// The rate columns of eq. (16), what a rate off by η = δω/ω adds to the first two columns beyond their
 /// lengths (x c′ − 2c less 2c1, resp. c2): r1 = x sin x + x² + 4 cos x − 4 ≈ x⁶/360 and
 /// r2 = 3 sin x − 2x − x cos x ≈ −x⁵/60 (series below |x| = 1, where the closed forms cancel).
 fn rate_position(x: f64) -> [f64; 2] {
     if x.abs() < 1.0 {
-        [
-            series(x, 3, false, |m| 4.0 - 2.0 * m),
-            series(x, 2, true, |m| 2.0 - 2.0 * m),
-        ]
+        POSITION_SERIES.each_ref().map(|s| s.at(x))
     } else {
         let (s, c) = x.sin_cos();
         [x * s + x * x + 4.0 * c - 4.0, 3.0 * s - 2.0 * x - x * c]
@@ -383,10 +426,7 @@ fn rate_position(x: f64) -> [f64; 2] {
 /// d/dx of [`rate_position`]: r1′ = x cos x − 3 sin x + 2x ≈ x⁵/60, r2′ = 2 cos x − 2 + x sin x ≈ −x⁴/12.
 fn rate_velocity(x: f64) -> [f64; 2] {
     if x.abs() < 1.0 {
-        [
-            series(x, 2, true, |m| 2.0 * m - 2.0),
-            series(x, 2, false, |m| 2.0 - 2.0 * m),
-        ]
+        VELOCITY_SERIES.each_ref().map(|s| s.at(x))
     } else {
         let (s, c) = x.sin_cos();
         [x * c - 3.0 * s + 2.0 * x, 2.0 * c - 2.0 + x * s]
@@ -396,10 +436,7 @@ fn rate_velocity(x: f64) -> [f64; 2] {
 /// d²/dx² of [`rate_position`]: r1″ = 2 − 2 cos x − x sin x ≈ x⁴/12, r2″ = x cos x − sin x ≈ −x³/3.
 fn rate_force(x: f64) -> [f64; 2] {
     if x.abs() < 1.0 {
-        [
-            series(x, 2, false, |m| 2.0 * m - 2.0),
-            series(x, 1, true, |m| 2.0 * m),
-        ]
+        FORCE_SERIES.each_ref().map(|s| s.at(x))
     } else {
         let (s, c) = x.sin_cos();
         [2.0 - 2.0 * c - x * s, x * c - s]

@@ -151,7 +151,8 @@ impl Solver for Identified {
         let mut estimate = estimate_from(&self.earth, epoch, &c_b0_to_i0, sigma);
         let b = &self.biases;
         let bias = crate::limit::bias_sigma(&self.earth, b.gyro, b.accel, &estimate.c_b_to_n);
-        estimate.sigma = estimate.sigma.zip_map(&bias, f64::hypot);
+        // The root-sum-square: the values are angles, far from overflow, so without `hypot`'s cost.
+        estimate.sigma = estimate.sigma.zip_map(&bias, |a, b| (a * a + b * b).sqrt());
         Some(estimate)
     }
 }
