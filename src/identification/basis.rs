@@ -63,7 +63,7 @@ pub struct Pair {
 
 /// A [`Model`] with what depends on T_n alone computed once: each column's value at T_n, which
 /// normalises the regressor and every weight (§5.1, "Conditioning"). Its methods evaluate the basis
-/// at t; a caller that does so every epoch holds one instead of going through [`Model::regressor`].
+/// at t; a caller that does so every epoch holds one (`AxisStage` does).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Basis {
     model: Model,
@@ -177,12 +177,6 @@ impl Model {
             Vector3::y() * (k * cl * s[1]),
             Vector3::from(up) * (k * s[2]),
         ]))
-    }
-
-    /// Regressor H(t), t since t0 in s (through a [`Basis`] built for the call: a caller that
-    /// evaluates it every epoch holds the [`Basis`]).
-    pub fn regressor(&self, t: f64) -> [f64; MAX_PARAMS] {
-        self.basis().regressor(t)
     }
 
     /// The model with its normalisers at T_n computed.
@@ -515,14 +509,14 @@ mod tests {
             for k in 1..=600 {
                 let t = k as f64;
                 let z = domain_value(t);
-                let h = model.regressor(t);
+                let h = model.basis().regressor(t);
                 for i in 0..3 {
                     f[i].update(t, &h, z[i]);
                 }
             }
             let snaps: Vec<_> = f.iter().map(|a| a.snapshot()).collect();
             for &t in &[37.5, 300.0, 599.0] {
-                let h = model.regressor(t);
+                let h = model.basis().regressor(t);
                 let pred = Vector3::from_fn(|i, _| snaps[i].dot_x(&h));
                 let want = domain_value(t);
                 assert!(

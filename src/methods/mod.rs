@@ -23,7 +23,7 @@ pub use trad::{TradConfig, Traditional};
 
 use crate::earth::{Earth, OMEGA_IE};
 use crate::identification::{
-    AxisFilter, AxisSnapshot, ColouredFilter, Disturbance, Domain, Model, NoiseLaw, MAX_PARAMS,
+    AxisFilter, AxisSnapshot, Basis, ColouredFilter, Disturbance, Domain, NoiseLaw, MAX_PARAMS,
 };
 use crate::imu::{ImuSample, SampleError};
 use crate::mechanisation::{Epoch, Mechanisation, SubsampleError};
@@ -77,7 +77,8 @@ pub trait Solver: Send {
 #[derive(Debug, Clone, PartialEq)]
 pub struct AxisStage {
     axis: usize,
-    model: Model,
+    /// The model with its normalisers at T_n, evaluated every update.
+    basis: Basis,
     filter: AxisIdentifier,
     /// Disturbance model still to be attached (its coupling needs the first epoch's up direction).
     disturbance: Option<Disturbance>,
@@ -98,7 +99,7 @@ impl AxisStage {
         };
         AxisStage {
             axis,
-            model: config.model,
+            basis: config.model.basis(),
             filter,
             disturbance: config.disturbance,
             interval_s: config.interval_s,
@@ -116,7 +117,7 @@ impl AxisStage {
             // The tilt moves the two axes across gravity; u is the up direction of the first epoch.
             let u = epoch.v_b0.try_normalize(0.0).unwrap_or_else(Vector3::z);
             **filter = filter.as_ref().clone().with_disturbance(
-                self.model.domain(),
+                self.basis.model().domain(),
                 &d,
                 1.0 - u[self.axis].powi(2),
             );
@@ -125,12 +126,12 @@ impl AxisStage {
             return None;
         }
         self.next_t = epoch.t + self.interval_s;
-        let z = match self.model.domain() {
+        let z = match self.basis.model().domain() {
             Domain::Velocity => epoch.v_b0[self.axis],
             Domain::Position => epoch.p_b0[self.axis],
         };
         self.filter
-            .update(epoch.t, &self.model.regressor(epoch.t), z);
+            .update(epoch.t, &self.basis.regressor(epoch.t), z);
         Some(self.filter.snapshot())
     }
 }
