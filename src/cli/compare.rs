@@ -6,6 +6,7 @@
 //! reconstruction can be compared apart. With `--scenario sea` every run is a new sea state (seed, seed + 1, …), so the
 //! statistics are over sea states as well as noise, each run judged against its own limit.
 
+use super::scenario_overrides::ScenarioOverrides;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use sins_align::earth::ARCSEC;
@@ -33,20 +34,8 @@ pub struct Args {
         help = ranges::DURATION_S.help("Length of each run, s (default: the scenario's 600 s); reported at 60, 120, 300, 600 s within it and at its end")
     )]
     duration: Option<f64>,
-    #[arg(
-        long,
-        allow_negative_numbers = true,
-        value_parser = ranges::RATE_HZ.parser(),
-        help = ranges::RATE_HZ.help("Sample rate of each run, Hz (default: the scenario's 200 Hz)")
-    )]
-    rate: Option<f64>,
-    #[arg(
-        long,
-        allow_negative_numbers = true,
-        value_parser = ranges::LATITUDE_DEG.parser(),
-        help = ranges::LATITUDE_DEG.help("Site latitude of each run, deg north (default: the scenario's; each sea state's other draws stay as its seed gives them)")
-    )]
-    latitude: Option<f64>,
+    #[command(flatten)]
+    overrides: ScenarioOverrides,
     /// First noise seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -90,12 +79,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         if let Some(d) = a.duration {
             s.duration_s = d;
         }
-        if let Some(r) = a.rate {
-            s.rate_hz = r;
-        }
-        if let Some(l) = a.latitude {
-            s.latitude_deg = l;
-        }
+        a.overrides.apply(&mut s);
         Ok(s)
     };
     let first = scenario_of(a.seed)?;
@@ -250,10 +234,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.scenario,
         a.runs,
         duration_s,
-        a.rate.map(|r| format!(" --rate {r}")).unwrap_or_default()
-            + &a.latitude
-                .map(|l| format!(" --latitude {l}"))
-                .unwrap_or_default(),
+        a.overrides.flags(),
         a.seed,
         last_seed
     );

@@ -67,7 +67,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         };
         let att = Euler::new(row.angles_deg[0], row.angles_deg[1], row.angles_deg[2])
             .map(f64::to_radians);
-        let true_att = interpolate(&truth, row.t).with_context(|| {
+        let (true_att, on_a_row) = interpolate(&truth, row.t).with_context(|| {
             format!(
                 "t = {} s (row of {}) is outside the truth {}, which spans {} to {} s",
                 row.t,
@@ -77,7 +77,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 truth_last
             )
         })?;
-        if !on_a_row(&truth, row.t) {
+        if !on_a_row {
             eprintln!(
                 "note: t = {} s (row of {}) falls between two rows of {}: the truth there is \
                  interpolated linearly, which under sway can be off by more than the error measured",
@@ -100,22 +100,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Whether the truth has a row at t.
-fn on_a_row(truth: &[(f64, Euler)], t: f64) -> bool {
-    let k = truth.partition_point(|r| r.0 < t - TIME_TOLERANCE_S);
-    truth
-        .get(k)
-        .is_some_and(|r| (r.0 - t).abs() <= TIME_TOLERANCE_S)
-}
-
-/// Truth at t, linear between rows (yaw differences wrapped), rad.
-fn interpolate(truth: &[(f64, Euler)], t: f64) -> Option<Euler> {
+/// Truth at t, rad: a row's own within [`TIME_TOLERANCE_S`] (then `true`), else linear between
+/// the rows either side (yaw differences wrapped; then `false`).
+fn interpolate(truth: &[(f64, Euler)], t: f64) -> Option<(Euler, bool)> {
     let k = truth.partition_point(|r| r.0 < t - TIME_TOLERANCE_S);
     let (t1, a1) = *truth.get(k)?;
-    if (t1 - t).abs() <= TIME_TOLERANCE_S || k == 0 {
-        return ((t1 - t).abs() <= TIME_TOLERANCE_S).then_some(a1);
+    if (t1 - t).abs() <= TIME_TOLERANCE_S {
+        return Some((a1, true));
     }
-    let (t0, a0) = truth[k - 1];
+    let (t0, a0) = *truth.get(k.checked_sub(1)?)?;
     let w = (t - t0) / (t1 - t0);
-    Some(a0 + (a1 - a0).map(wrap_pi) * w)
+    Some((a0 + (a1 - a0).map(wrap_pi) * w, false))
 }

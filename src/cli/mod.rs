@@ -4,6 +4,7 @@ mod align;
 mod compare;
 mod errors;
 mod plot;
+mod scenario_overrides;
 mod simulate;
 
 use clap::{Parser, Subcommand};

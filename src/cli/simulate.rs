@@ -1,5 +1,6 @@
 //! `sins-align simulate`.
 
+use super::scenario_overrides::ScenarioOverrides;
 use anyhow::Context;
 use sins_align::io::{commit_together, write_imu_csv, write_truth_csv, AtomicFile, NewDir};
 use sins_align::ranges;
@@ -19,20 +20,8 @@ pub struct Args {
         help = ranges::DURATION_S.help("Length of the run, s (default: the scenario's 600 s)")
     )]
     duration: Option<f64>,
-    #[arg(
-        long,
-        allow_negative_numbers = true,
-        value_parser = ranges::RATE_HZ.parser(),
-        help = ranges::RATE_HZ.help("Sample rate, Hz (default 200)")
-    )]
-    rate: Option<f64>,
-    #[arg(
-        long,
-        allow_negative_numbers = true,
-        value_parser = ranges::LATITUDE_DEG.parser(),
-        help = ranges::LATITUDE_DEG.help("Site latitude, deg north (default: the scenario's; a sea state's other draws stay as its seed gives them)")
-    )]
-    latitude: Option<f64>,
+    #[command(flatten)]
+    overrides: ScenarioOverrides,
     /// Noise seed (for sea also the seed of the sea state).
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -69,12 +58,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(d) = a.duration {
         scenario.duration_s = d;
     }
-    if let Some(r) = a.rate {
-        scenario.rate_hz = r;
-    }
-    if let Some(l) = a.latitude {
-        scenario.latitude_deg = l;
-    }
+    a.overrides.apply(&mut scenario);
     if a.rates {
         scenario.output = "rate".into();
     }
