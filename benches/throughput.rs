@@ -7,7 +7,8 @@
 //!    the one-thread run); and on one thread with an estimate for every sample, as `alignd`
 //!    answers.
 //! 2. The whole `sins-align align` process on a 1-hour 200 Hz file (720 000 samples, CSV
-//!    written by `sins-align simulate`), wall time.
+//!    written by `sins-align simulate`), wall time: one and two threads, with and without the
+//!    attitude CSV, alternating, the median of several rounds.
 //! 3. `alignd`'s resident memory (`VmRSS` in `/proc/<pid>/status`) after start and while
 //!    `sensor-replay` feeds it 1 hour of data at maximum speed.
 //! 4. `alignd` by default and with `--parallel-axes`, 600 s of `sway` replayed at maximum speed
@@ -25,6 +26,8 @@
 //! `THROUGHPUT_REPEATS` (runs per method, the median is kept, default 5),
 //! `THROUGHPUT_FILE_SAMPLES` (file and replay length, default 720 000 = 1 h),
 //! `THROUGHPUT_REPLAY_REPEATS` (replays per mode and load, default 5),
+//! `THROUGHPUT_ALIGN_ROUNDS` (rounds of the whole-process runs, every configuration once per
+//! round, the median kept; default 5),
 //! `SINS_ALIGN_BIN_DIR` (default `target/release`). Writes
 //! `target/bench-results/throughput.json`.
 
@@ -97,7 +100,11 @@ fn main() -> anyhow::Result<()> {
         }
     }
 
-    let whole = whole_process(&bin_dir, file_samples)?;
+    let whole = whole_process(
+        &bin_dir,
+        file_samples,
+        env_count("THROUGHPUT_ALIGN_ROUNDS", 5)?.max(1),
+    )?;
     let memory = alignd_memory(&bin_dir, file_samples)?;
     let replay = alignd_replay(&bin_dir, env_count("THROUGHPUT_REPLAY_REPEATS", 5)?.max(1))?;
     let results = json!({
@@ -134,8 +141,7 @@ fn median_rate(
         last = std::hint::black_box(f()?);
         rates.push(n as f64 / start.elapsed().as_secs_f64());
     }
-    rates.sort_by(f64::total_cmp);
-    Ok((rates[rates.len() / 2], last))
+    Ok((median(&mut rates), last))
 }
 
 /// Samples between two estimate reads (0.5 s of data).
@@ -227,8 +233,16 @@ fn run_ok(command: &mut Command) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `sins-align align` on a simulated file of `samples` samples, wall time of the process.
-fn whole_process(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::Value> {
+/// `sins-align align` on a simulated file of `samples` samples, wall time of the process: every
+/// configuration (the cores available without output; one and two threads, each without output and
+/// with the attitude CSV written beside the input) once per round, the configurations alternating,
+/// `rounds` rounds; the median per configuration is kept, so a slow phase of a shared host spreads
+/// over all of them instead of deciding one.
+fn whole_process(
+    bin_dir: &Path,
+    samples: usize,
+    rounds: usize,
+) -> anyhow::Result<serde_json::Value> {
     let cli = release_binary(bin_dir, "sins-align")?;
     let dir = std::env::temp_dir().join(format!("sins-align-bench-{}", std::process::id()));
     let duration = format!("{}", samples as f64 / RATE_HZ);
@@ -260,13 +274,22 @@ fn whole_process(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::V
         .len();
     let raw_read_s = start.elapsed().as_secs_f64();
     let cpus = thread::available_parallelism().map_or(1, usize::from);
-    let seconds = align(cpus, false)?;
+    // (threads, attitude CSV written): the cores available first, then one and two threads.
+    let configurations = [(cpus, false), (1, false), (1, true), (2, false), (2, true)];
+    let mut times = vec![Vec::with_capacity(rounds); configurations.len()];
+    for _ in 0..rounds {
+        for (&(threads, output), t) in configurations.iter().zip(&mut times) {
+            t.push(align(threads, output)?);
+        }
+    }
+    let medians: Vec<f64> = times.iter_mut().map(|t| median(t)).collect();
+    let seconds = medians[0];
     let mut by_threads = Vec::new();
-    for threads in [1, 2] {
-        let (bare, written) = (align(threads, false)?, align(threads, true)?);
+    for (threads, k) in [(1, 1), (2, 3)] {
+        let (bare, written) = (medians[k], medians[k + 1]);
         println!(
-            "sins-align align --threads {threads}, {samples} samples: {bare:.2} s \
-             ({:.2} M samples/s), with the attitude CSV {written:.2} s ({:.2} M samples/s)",
+            "sins-align align --threads {threads}, {samples} samples, median of {rounds}: \
+             {bare:.2} s ({:.2} M samples/s), with the attitude CSV {written:.2} s ({:.2} M samples/s)",
             samples as f64 / bare / 1e6,
             samples as f64 / written / 1e6
         );
@@ -275,12 +298,14 @@ fn whole_process(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::V
             "whole_process_s": bare,
             "with_attitude_csv_s": written,
             "samples_per_s_with_attitude_csv": samples as f64 / written,
+            "runs_s": times[k],
+            "runs_with_attitude_csv_s": times[k + 1],
         }));
     }
     let _ = std::fs::remove_dir_all(&dir);
     println!(
-        "sins-align align, {samples} samples: {seconds:.2} s ({:.2} M samples/s); raw read of \
-         the {bytes} B file {raw_read_s:.3} s",
+        "sins-align align, {samples} samples, median of {rounds}: {seconds:.2} s ({:.2} M samples/s); \
+         raw read of the {bytes} B file {raw_read_s:.3} s",
         samples as f64 / seconds / 1e6
     );
     Ok(json!({
@@ -288,8 +313,20 @@ fn whole_process(bin_dir: &Path, samples: usize) -> anyhow::Result<serde_json::V
         "samples": samples,
         "file_bytes": bytes,
         "raw_read_s": raw_read_s,
+        "rounds": rounds,
         "by_threads": by_threads,
     }))
+}
+
+/// The median of `values` (sorted in place; the mean of the middle two for an even count).
+fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    match n {
+        0 => f64::NAN,
+        _ if n % 2 == 1 => values[n / 2],
+        _ => 0.5 * (values[n / 2 - 1] + values[n / 2]),
+    }
 }
 
 /// `VmRSS` of `pid`, KiB.
@@ -391,8 +428,7 @@ fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::V
             .iter()
             .zip(&mut seconds)
             .map(|((mode, _), s)| {
-                s.sort_by(f64::total_cmp);
-                let median = s[s.len() / 2];
+                let median = median(s);
                 println!(
                     "alignd {mode}, {neighbours} CPU-bound neighbours: {REPLAY_SAMPLES} samples \
                      at max speed in {median:.3} s median ({:.0} samples/s; runs {s:.3?})",
@@ -402,7 +438,7 @@ fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::V
                        "samples_per_s": REPLAY_SAMPLES as f64 / median})
             })
             .collect();
-        let ratio = seconds[0][seconds[0].len() / 2] / seconds[1][seconds[1].len() / 2];
+        let ratio = median(&mut seconds[0]) / median(&mut seconds[1]);
         println!("--parallel-axes / default throughput, {neighbours} neighbours: {ratio:.2}×");
         loads.push(json!({"neighbours": neighbours, "by_mode": by_mode,
                           "parallel_over_default_throughput": ratio}));

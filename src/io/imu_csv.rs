@@ -70,6 +70,8 @@ struct Layout {
     kind: SampleKind,
     /// Index of each of the 7 wanted columns in a row.
     index: [usize; 7],
+    /// The same as (column index, wanted column) in the order of the row.
+    by_field: [(usize, usize); 7],
     names: [&'static str; 7],
     width: usize,
     /// The byte between cells: `,`, or `;` or a tab where the header has no comma.
@@ -125,9 +127,12 @@ fn read_header<R: BufRead>(
         )
         .into());
     };
+    let mut by_field: [(usize, usize); 7] = std::array::from_fn(|k| (index[k], k));
+    by_field.sort_unstable();
     let layout = Layout {
         kind,
         index,
+        by_field,
         names,
         width: cols.len(),
         delimiter,
@@ -144,6 +149,60 @@ impl Layout {
         if trimmed.is_empty() || trimmed.starts_with('#') {
             return None;
         }
+        let v = match self.plain_values(trimmed.as_bytes()) {
+            Some(v) => v,
+            None => match self.checked_values(line_no, trimmed) {
+                Ok(v) => v,
+                Err(e) => return Some(Err(e)),
+            },
+        };
+        let Some(t_ns) = to_ns(v[0]) else {
+            let msg = format!("time {} s is not in [0, 1.8e10] s", v[0]);
+            return Some(Err(format_error(line_no, Some("t"), &msg)));
+        };
+        let (gyro, accel) = self
+            .convention
+            .convert([v[1], v[2], v[3]], [v[4], v[5], v[6]]);
+        Some(Ok((line_no, t_ns, gyro, accel)))
+    }
+
+    /// The wanted values of a line in one pass when every wanted cell is a plain finite number
+    /// running from delimiter to delimiter (no spaces, no `inf` or `NaN`) and the line has
+    /// `width` cells, as a logger writes them; `None` sends the line to [`Self::checked_values`],
+    /// which takes every other form and names what is wrong. Both give the correctly rounded
+    /// float of a cell's text, so the values are the same either way.
+    fn plain_values(&self, bytes: &[u8]) -> Option<[f64; 7]> {
+        let mut v = [0.0; 7];
+        let wanted = &self.by_field;
+        let (mut field, mut at, mut next) = (0, 0, 0);
+        loop {
+            if next < wanted.len() && wanted[next].0 == field {
+                let (x, len): (f64, usize) = fast_float2::parse_partial(&bytes[at..]).ok()?;
+                at += len;
+                if len == 0 || !x.is_finite() || bytes.get(at).is_some_and(|&b| b != self.delimiter)
+                {
+                    return None;
+                }
+                v[wanted[next].1] = x;
+                next += 1;
+            } else {
+                at = bytes[at..]
+                    .iter()
+                    .position(|&b| b == self.delimiter)
+                    .map_or(bytes.len(), |i| at + i);
+            }
+            field += 1;
+            if at == bytes.len() {
+                break;
+            }
+            at += 1;
+        }
+        (next == wanted.len() && field == self.width).then_some(v)
+    }
+
+    /// The wanted values of a line, each cell trimmed and parsed on its own, or the syntax error
+    /// naming line `line_no` (and the column).
+    fn checked_values(&self, line_no: usize, trimmed: &str) -> Result<[f64; 7], FormatError> {
         // The wanted cells by column, without collecting the row (no allocation per line).
         let mut cells = [""; 7];
         let mut fields = 0;
@@ -169,7 +228,7 @@ impl Layout {
         }
         if fields != self.width {
             let msg = format!("expected {} fields, found {fields}", self.width);
-            return Some(Err(format_error(line_no, None, &msg)));
+            return Err(format_error(line_no, None, &msg));
         }
         let mut v = [0.0; 7];
         for (k, text) in cells.iter().enumerate() {
@@ -182,18 +241,11 @@ impl Layout {
                         "'{text}' is not a {}number",
                         if k == 0 { "finite " } else { "" }
                     );
-                    return Some(Err(format_error(line_no, Some(self.names[k]), &msg)));
+                    return Err(format_error(line_no, Some(self.names[k]), &msg));
                 }
             }
         }
-        let Some(t_ns) = to_ns(v[0]) else {
-            let msg = format!("time {} s is not in [0, 1.8e10] s", v[0]);
-            return Some(Err(format_error(line_no, Some("t"), &msg)));
-        };
-        let (gyro, accel) = self
-            .convention
-            .convert([v[1], v[2], v[3]], [v[4], v[5], v[6]]);
-        Some(Ok((line_no, t_ns, gyro, accel)))
+        Ok(v)
     }
 }
 
@@ -638,6 +690,67 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The one-pass path either declines a line or gives exactly the values (to the bit) the
+    /// cell-by-cell path gives it, over random rows of numbers in every form a logger or an
+    /// editor might write (and some no number has), in reordered layouts with an extra column;
+    /// and it takes the plain rows `simulate` writes, so it is the path such files take.
+    #[test]
+    fn the_one_pass_values_are_the_checked_ones_or_none() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let forms = [
+            "1", "-0", "+2.5", "1.", ".5", "-.5", "1e5", "1E-5", "1.e3", "2.5e+300", "1e400",
+            "-1e-400", "inf", "-inf", "NaN", "nan", "infinity", "", " 1.5", "1.5 ", "1,5", "x",
+            "1e", "e5", "--1", "0x10", "1_0", "0.1.2", "١", "1.5\t",
+        ];
+        let headers = [
+            "t,dtx,dty,dtz,dvx,dvy,dvz",
+            "dvx,extra,dvy,dvz,t,dtx,dty,dtz",
+        ];
+        let mut taken = 0;
+        for header in headers {
+            let text = format!("{header}\n");
+            let mut lines = TextLines::new(text.as_bytes());
+            let (_, layout, _) = read_header(&mut lines).unwrap();
+            for _ in 0..20_000 {
+                let cells: Vec<String> = (0..layout.width)
+                    .map(|_| match rng.gen_range(0..4) {
+                        0 => forms[rng.gen_range(0..forms.len())].to_string(),
+                        1 => format!("{}", rng.gen::<f64>() * 10f64.powi(rng.gen_range(-30..30))),
+                        2 => format!("{:.9}", rng.gen_range(-1.0..1.0)),
+                        _ => format!("{:e}", f64::from_bits(rng.gen::<u64>() >> 2)),
+                    })
+                    .collect();
+                let line = cells.join(",");
+                let trimmed = trim(&line);
+                if let Some(v) = layout.plain_values(trimmed.as_bytes()) {
+                    taken += 1;
+                    let checked = layout.checked_values(1, trimmed).unwrap();
+                    assert_eq!(v.map(f64::to_bits), checked.map(f64::to_bits), "{line}");
+                }
+            }
+        }
+        assert!(taken > 1_000, "the one-pass path took {taken} rows");
+        let mut plain = Vec::new();
+        let sample = ImuSample {
+            t: 0.005,
+            dt: 0.005,
+            kind: SampleKind::Increment,
+            gyro: Vector3::new(3.489878762162186e-4, -3.3244390237158807e-4, 1.7e-6),
+            accel: Vector3::new(
+                1.6982403018763856e-3,
+                8.658329492203083e-4,
+                4.895538269495687e-2,
+            ),
+        };
+        write_imu_csv(&mut plain, &[], SampleKind::Increment, [sample]).unwrap();
+        let text = String::from_utf8(plain).unwrap();
+        let mut lines = TextLines::new(text.as_bytes());
+        let (_, layout, _) = read_header(&mut lines).unwrap();
+        let row = text.lines().last().unwrap();
+        assert!(layout.plain_values(row.as_bytes()).is_some(), "{row}");
     }
 
     #[test]
