@@ -20,6 +20,7 @@ use crate::identification::{
 };
 use crate::mechanisation::Epoch;
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
+use std::cell::OnceCell;
 
 /// Model, filter law and reconstruction of one identification method.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -60,6 +61,12 @@ pub struct Identified {
     /// The fusion's variance factor for the heading's σ ([`fusion_variance_factor`]), with the
     /// fusion: it depends on the snapshots only, not on the epoch.
     fusion_factor: Option<f64>,
+    /// The time of the epoch the snapshots were taken at, s.
+    update_t: f64,
+    /// C_{b0}^{i0} and its 1σ before the bias specification's share, solved from the snapshots at
+    /// `update_t` on the first estimate asked for after they were taken (`None` inside: the
+    /// reconstruction was degenerate).
+    solved: OnceCell<Option<(Matrix3<f64>, Vector3<f64>)>>,
 }
 
 impl Identified {
@@ -82,45 +89,21 @@ impl Identified {
             innovations: 1.0,
             fused: None,
             fusion_factor: None,
-        }
-    }
-}
-
-impl Solver for Identified {
-    fn name(&self) -> &'static str {
-        self.config.name
-    }
-
-    fn observe(&mut self, epoch: &Epoch, axes: Option<&[AxisSnapshot; 3]>) {
-        self.epoch = Some(*epoch);
-        if let Some(axes) = axes {
-            self.axes = Some(*axes);
-            self.innovations = fit_factor(axes);
-            if self.config.fused {
-                let c = &self.config;
-                self.fused = fuse_axes(&self.basis, &self.earth, axes, epoch.t, c.first);
-                if c.disturbance.is_some() {
-                    self.fusion_factor = self
-                        .fused
-                        .as_ref()
-                        .and_then(|f| fusion_variance_factor(axes, f));
-                }
-            }
+            update_t: 0.0,
+            solved: OnceCell::new(),
         }
     }
 
-    fn solve(&self) -> Option<Estimate> {
-        let (epoch, axes) = (self.epoch.as_ref()?, self.axes.as_ref()?);
-        if epoch.t < self.start_s {
-            return None;
-        }
+    /// C_{b0}^{i0} and its 1σ (the filters' formal σ, scaled by the fit where the law is
+    /// absolute; without the bias specification's share) from the snapshots, at `t`.
+    fn solve_at(&self, axes: &[AxisSnapshot; 3], t: f64) -> Option<(Matrix3<f64>, Vector3<f64>)> {
         let c = &self.config;
-        let first = self.basis.first_pair(&self.earth, epoch.t, c.first);
+        let first = self.basis.first_pair(&self.earth, t, c.first);
         let (c_b0_to_i0, mut sigma) = reconstruct(
             &self.basis,
             &self.earth,
             axes,
-            epoch.t,
+            t,
             &first,
             if c.fused {
                 Some(self.fused.as_ref()?)
@@ -146,8 +129,49 @@ impl Solver for Identified {
                 _ => 1.0,
             };
             let factor = Vector3::new(innovations, innovations, innovations.max(fusion));
-            sigma = scaled_by_fit(&sigma, &noise_floor(&self.earth, &noise, epoch.t), &factor);
+            sigma = scaled_by_fit(&sigma, &noise_floor(&self.earth, &noise, t), &factor);
         }
+        Some((c_b0_to_i0, sigma))
+    }
+}
+
+impl Solver for Identified {
+    fn name(&self) -> &'static str {
+        self.config.name
+    }
+
+    fn observe(&mut self, epoch: &Epoch, axes: Option<&[AxisSnapshot; 3]>) {
+        self.epoch = Some(*epoch);
+        if let Some(axes) = axes {
+            self.axes = Some(*axes);
+            self.update_t = epoch.t;
+            self.solved = OnceCell::new();
+            self.innovations = fit_factor(axes);
+            if self.config.fused {
+                let c = &self.config;
+                self.fused = fuse_axes(&self.basis, &self.earth, axes, epoch.t, c.first);
+                if c.disturbance.is_some() {
+                    self.fusion_factor = self
+                        .fused
+                        .as_ref()
+                        .and_then(|f| fusion_variance_factor(axes, f));
+                }
+            }
+        }
+    }
+
+    /// The attitude at the latest epoch: C_{b0}^{i0} as the latest snapshots give it (solved at
+    /// the epoch they were taken, once), carried to the epoch by its C_b^{b0}. Between two
+    /// measurement updates the data add nothing to the fit, so the rotation between the two
+    /// inertial frames is held, and only the gyros' attitude moves on.
+    fn solve(&self) -> Option<Estimate> {
+        let (epoch, axes) = (self.epoch.as_ref()?, self.axes.as_ref()?);
+        if epoch.t < self.start_s {
+            return None;
+        }
+        let (c_b0_to_i0, sigma) = (*self
+            .solved
+            .get_or_init(|| self.solve_at(axes, self.update_t)))?;
         let mut estimate = estimate_from(&self.earth, epoch, &c_b0_to_i0, sigma);
         let b = &self.biases;
         let bias = crate::limit::bias_sigma(&self.earth, b.gyro, b.accel, &estimate.c_b_to_n);
