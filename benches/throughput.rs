@@ -424,6 +424,11 @@ fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::V
             let _ = s.join();
         }
         result?;
+        let paired: Vec<(f64, f64)> = seconds[0]
+            .iter()
+            .copied()
+            .zip(seconds[1].iter().copied())
+            .collect();
         let by_mode: Vec<_> = modes
             .iter()
             .zip(&mut seconds)
@@ -438,10 +443,19 @@ fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::V
                        "samples_per_s": REPLAY_SAMPLES as f64 / median})
             })
             .collect();
+        // The replays alternate, so each pair ran in the same phase of a shared host: the median
+        // of the pairs' ratios is less exposed to a slow phase than the ratio of the medians.
+        let mut pairs: Vec<f64> = paired.iter().map(|(d, p)| d / p).collect();
+        let paired_ratio = median(&mut pairs);
         let ratio = median(&mut seconds[0]) / median(&mut seconds[1]);
-        println!("--parallel-axes / default throughput, {neighbours} neighbours: {ratio:.2}×");
+        println!(
+            "--parallel-axes / default throughput, {neighbours} neighbours: {ratio:.2}× \
+             (median of the {} alternating pairs' ratios {paired_ratio:.2}×)",
+            pairs.len()
+        );
         loads.push(json!({"neighbours": neighbours, "by_mode": by_mode,
-                          "parallel_over_default_throughput": ratio}));
+                          "parallel_over_default_throughput": ratio,
+                          "paired_ratio_median": paired_ratio}));
     }
     Ok(json!({"samples": REPLAY_SAMPLES, "repeats": repeats, "by_load": loads}))
 }
