@@ -808,7 +808,7 @@ mod tests {
                 &[("input", "rate_hz", "200.0")],
             )
             .unwrap();
-            assert!(text.contains("# IMU sample rate, Hz (50-2000); unset: learned from the first record's interval (logged).\n# rate_hz = 200.0\n"), "{text}");
+            assert!(text.contains("# IMU sample rate, Hz (50-2000); unset: learned from the stream (the first record's interval,\n# then the mean of the first 1024; logged).\n# rate_hz = 200.0\n"), "{text}");
             let back: AlignmentConfig = toml::from_str(&text).unwrap();
             assert_eq!(back, c, "{text}");
         }

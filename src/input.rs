@@ -9,7 +9,9 @@
 //! interval, `dt_ns`), in integer nanoseconds, so no rounding differs between the two paths.
 //!
 //! The expected sample interval comes from the configuration ([`InputConfig::rate_hz`]) or is
-//! learned from the first accepted record; a learned interval follows a stream that changes rate
+//! learned: from the first accepted record's interval, then as the mean interval of the first
+//! accepted records (1024 intervals, so a host clock's stamping jitter, which the first interval
+//! carries twice, is averaged away); a learned interval follows a stream that changes rate
 //! (more than the bridging length of consecutive records that agree among themselves on another
 //! interval restarts the alignment at the new rate). Gaps of up to [`InputConfig::max_gap_s`]
 //! (the same time at any rate) are bridged; longer ones restart the alignment with one `fault`
@@ -246,9 +248,13 @@ pub struct InputConfig {
     pub gyro_range_dps: f64,
     /// Accelerometer range, m/s² per axis; increments against range × dt.
     pub accel_range_mps2: f64,
-    /// IMU sample rate, Hz (50-2000); unset: learned from the first record's interval (logged).
+    /// IMU sample rate, Hz (50-2000); unset: learned from the stream (the first record's interval,
+    /// then the mean of the first 1024; logged).
     pub rate_hz: Option<f64>,
-    /// Accepted deviation of a record's dt from the expected interval, as a fraction of it.
+    /// Accepted deviation of a record's dt from the expected interval, as a fraction of it. The
+    /// default 0.4 takes a host clock's stamping jitter of up to a fifth of the interval (±1 ms
+    /// at 200 Hz: each interval off by up to 40 %), and still tells a missing sample (twice the
+    /// interval, less that jitter) from a late stamp.
     pub interval_tolerance: f64,
     /// Gaps of up to this long (s) may be bridged and are counted; a longer one restarts the
     /// alignment (one `fault` answer, then a new alignment). 0.1 s is 20 samples at 200 Hz.
@@ -270,7 +276,7 @@ impl Default for InputConfig {
             gyro_range_dps: 400.0,
             accel_range_mps2: 200.0,
             rate_hz: None,
-            interval_tolerance: 0.1,
+            interval_tolerance: 0.4,
             max_gap_s: 0.1,
             max_gap_rotation_rad: 2e-6,
             max_gap_velocity_mps: 3e-4,
@@ -360,6 +366,10 @@ struct Burst {
     count: u64,
 }
 
+/// Sample intervals a learned interval is averaged over before it is kept (see
+/// `InputPolicy::refine_interval`).
+const LEARNING_INTERVALS: u64 = 1024;
+
 /// A run of consecutive rejected records that are consistent among themselves: `seq` +1 and
 /// time advancing each, and (for a rate change) the same interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -375,10 +385,13 @@ struct Run {
 #[derive(Debug, Clone)]
 pub struct InputPolicy {
     config: InputConfig,
-    /// Expected interval, ns: configured, or learned from the first accepted record.
+    /// Expected interval, ns: configured, or learned from the stream (`learning`).
     interval_ns: Option<u64>,
     /// Whether `interval_ns` was learned (and so may follow a rate change).
     learned: bool,
+    /// While a learned interval is being averaged: the anchor record's `t_ns` and the sample
+    /// intervals accepted since it ([`LEARNING_INTERVALS`]).
+    learning: Option<(u64, u64)>,
     counters: Counters,
     /// `seq` of the previous record.
     last_seq: Option<u64>,
@@ -409,6 +422,7 @@ impl InputPolicy {
             config: *config,
             interval_ns: config.rate_hz.map(|r| (1e9 / r).round() as u64),
             learned: config.rate_hz.is_none(),
+            learning: None,
             counters: Counters::default(),
             last_seq: None,
             last_accepted: None,
@@ -563,6 +577,7 @@ impl InputPolicy {
                     ));
                 }
                 self.interval_ns = Some(r.dt_ns);
+                self.learning = Some((r.t_ns, 0));
                 self.notices.push(Notice::IntervalLearned {
                     interval_ns: r.dt_ns,
                 });
@@ -570,6 +585,7 @@ impl InputPolicy {
             Some(interval_ns) if r.dt_ns.abs_diff(interval_ns) > self.tolerance(interval_ns) => {
                 if self.learned && self.run_resyncs(r, Reject::BadInterval) {
                     self.interval_ns = Some(r.dt_ns);
+                    self.learning = Some((r.t_ns, 0));
                     self.notices.push(Notice::IntervalLearned {
                         interval_ns: r.dt_ns,
                     });
@@ -784,6 +800,7 @@ impl InputPolicy {
                 });
             }
         }
+        self.refine_interval(r.t_ns, restart.is_some());
         let restart = restart.filter(|_| !self.fresh);
         self.fresh = false;
         self.seq_missing = 0;
@@ -797,6 +814,35 @@ impl InputPolicy {
 }
 
 impl InputPolicy {
+    /// While a learned interval is averaged: takes the accepted record at `t_ns` (which
+    /// `restarted` the alignment or not) into the mean interval since the anchor, the time
+    /// between them over the sample intervals it spans; a restart re-anchors the mean. The
+    /// first record's interval alone carries the stamps' jitter twice (a host's clock stamping
+    /// a regular sensor): after [`LEARNING_INTERVALS`] intervals the mean is left with that
+    /// jitter over their number, and is kept.
+    fn refine_interval(&mut self, t_ns: u64, restarted: bool) {
+        let (Some((anchor_ns, intervals)), Some(interval_ns), Some((last_ns, _))) =
+            (self.learning, self.interval_ns, self.last_accepted)
+        else {
+            return;
+        };
+        if restarted || t_ns <= anchor_ns {
+            self.learning = Some((t_ns, 0));
+            return;
+        }
+        let steps = ((t_ns - last_ns) as f64 / interval_ns as f64)
+            .round()
+            .max(1.0) as u64;
+        let intervals = intervals + steps;
+        let mean = ((t_ns - anchor_ns) as f64 / intervals as f64).round() as u64;
+        self.interval_ns = Some(mean.max(1));
+        self.learning = (intervals < LEARNING_INTERVALS).then_some((anchor_ns, intervals));
+        if self.learning.is_none() && mean != interval_ns {
+            self.notices
+                .push(Notice::IntervalLearned { interval_ns: mean });
+        }
+    }
+
     /// A restart the policy decided, in words.
     fn explain(&self, cause: RestartCause) -> String {
         match cause {
@@ -960,22 +1006,57 @@ mod tests {
         assert!(!c.eventful());
     }
 
-    #[test]
-    fn jittering_timestamps_are_named_as_the_likely_cause() {
-        let (mut clean, mut jittered) = (policy(), policy());
-        let (mut last_ns, mut lcg) = (0, 1u64);
-        for k in 0..1000 {
-            clean.check(&record(k, k));
-            // ±1 ms of stamping jitter on a 5 ms interval: the interval varies by up to ±40 %.
+    /// Records of a sensor sampling every `DT` stamped by a host clock with up to `jitter_ns`
+    /// of uniform jitter, each with the interval since the previous stamp (as the CSV reader
+    /// gives them), through a policy that learns the interval; the policy and the index of the
+    /// last record it rejected.
+    fn jittered(jitter_ns: u64, n: u64, seed: u64) -> (InputPolicy, Option<u64>) {
+        let mut p = InputPolicy::new(&InputConfig::default());
+        let (mut last_ns, mut lcg, mut last_rejected) = (0, seed, None);
+        for k in 0..n {
             lcg = lcg.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-            let t_ns = (k + 1) * DT + (lcg >> 33) % 2_000_001 - 1_000_000;
+            let t_ns = (k + 1) * DT + (lcg >> 33) % (2 * jitter_ns + 1) - jitter_ns;
             let mut r = at(record(k, k), t_ns);
             r.dt_ns = t_ns.saturating_sub(last_ns).max(1);
             last_ns = t_ns;
-            jittered.check(&r);
+            if let Verdict::Reject(_) = p.check(&r) {
+                last_rejected = Some(k);
+            }
         }
+        (p, last_rejected)
+    }
+
+    /// ±1 ms of stamping jitter on a 5 ms interval (each interval off by up to ±40 %) is taken
+    /// by default: the interval learned from the first record may be off by the jitter, so a
+    /// few records of the first second can be rejected (and the alignment restart), but once
+    /// the interval is averaged every record is accepted, and the learned interval is the
+    /// sensor's to about 2 µs. ±2 ms (up to ±80 %) is beyond the default, and the summary names
+    /// the tolerance as the likely cause.
+    #[test]
+    fn jittering_timestamps_are_taken_and_beyond_the_tolerance_named() {
+        let mut early = 0;
+        for seed in 1..=50 {
+            let (p, last_rejected) = jittered(1_000_000, 4000, seed);
+            let c = p.counters();
+            assert!(
+                last_rejected.is_none_or(|k| k < 200),
+                "seed {seed}: last rejected record {last_rejected:?}, {}",
+                c.summary()
+            );
+            early += u64::from(last_rejected.is_some());
+            assert_eq!(c.received, c.accepted + c.rejected_total());
+            // The mean over 1024 intervals: off by at most the two end stamps' jitter over 1024.
+            let off = p.interval_ns().unwrap().abs_diff(DT);
+            assert!(off <= 2_000_000 / 1024 + 1, "seed {seed}: {off} ns");
+        }
+        assert!(
+            early < 25,
+            "{early} of 50 streams lost records at the start"
+        );
+        let (clean, none) = jittered(0, 1000, 1);
+        assert_eq!((clean.interval_ns(), none), (Some(DT), None));
         assert_eq!(clean.counters().interval_hint(), None);
-        let c = jittered.counters();
+        let c = jittered(2_000_000, 1000, 1).0.counters();
         assert!(
             c.rejected(Reject::BadInterval) * 10 >= c.received,
             "{}",
@@ -996,7 +1077,7 @@ mod tests {
         r.accel[2] = f64::NEG_INFINITY;
         cases.push((r, Reject::NonFinite));
         r = record(5, 5);
-        r.dt_ns = 6_000_000;
+        r.dt_ns = 7_500_000;
         cases.push((r, Reject::BadInterval));
         r = record(6, 6);
         r.dt_ns = 0;
