@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use sins_align::attitude::{euler_error, euler_to_dcm};
 use sins_align::earth::{Earth, ARCSEC};
-use sins_align::evaluation::{evaluate_run, Stats};
+use sins_align::evaluation::{evaluate_run, judge_run, Stats};
 use sins_align::identification::{AxisSnapshot, Domain};
 use sins_align::limit::limit;
 use sins_align::mechanisation::Mechanisation;
@@ -397,4 +397,108 @@ fn arw_only_pkf_heading_follows_the_shared_walk_model() {
         "yaw std {std:.1}″ at 4 h against the shared-walk model's {:.1}″",
         held[2]
     );
+}
+
+/// `pkf` with `moored = true` on `scenario`: the vertical gyro bias from the heading's trend.
+fn moored_pkf(tn: f64) -> MethodConfig {
+    MethodConfig::Pkf(PkfConfig {
+        tn,
+        moored: true,
+        ..PkfConfig::default()
+    })
+}
+
+/// Biases only, ε_U alone (0.01 °/h along up), one hour, on `static` and `sway` (4° of yaw sway at
+/// 12 s): plain `pkf` carries up to ε_U·t/2 (9″ at 1800 s, 18″ at 3600 s) beyond the limit, as the
+/// fit of the apparent axis sees ε_U only through gravity's t⁴ term; with `moored` the heading's
+/// trend measures ε_U and the heading is on the limit within a fifth of that, inside its own 3σ.
+#[test]
+fn moored_pkf_measures_the_vertical_gyro_bias() {
+    let times = [1800.0, HOUR];
+    for name in ["static", "sway"] {
+        let mut sc = scenario(name, true);
+        let c_b_n = euler_to_dcm(&Simulator::new(&sc, 1).unwrap().truth(0.0));
+        let up = nalgebra::Vector3::new(0.0, 0.0, 0.01);
+        sc.errors.gyro_bias_dph = (c_b_n.transpose() * up).into();
+        sc.errors.accel_bias_ug = [0.0; 3];
+        let plain = MethodConfig::by_name("pkf").unwrap().with_tn(HOUR);
+        let methods = [plain, moored_pkf(HOUR)];
+        let e = judge_run(&sc, 1, &methods, &context(&sc), &times).unwrap();
+        for (k, &t) in times.iter().enumerate() {
+            let (bias, drift, _) = yaw_limit(&sc, t);
+            let half = drift / 2.0;
+            let [plain, moored] = [0, 1].map(|m| e[m][k].unwrap());
+            let off = |j: &sins_align::evaluation::Judged| j.error[2] / ARCSEC - bias;
+            println!(
+                "{name} {t} s: off the limit pkf {:.2}″, moored {:.2}″ (σ {:.1}″), ε_U·t/2 = {half:.2}″",
+                off(&plain),
+                off(&moored),
+                moored.sigma[2] / ARCSEC
+            );
+            assert!(
+                off(&plain) > 0.4 * half,
+                "{name} {t} s: plain pkf {:.2}″ off the limit, ε_U·t/2 = {half:.2}″",
+                off(&plain)
+            );
+            assert!(
+                off(&moored).abs() < 0.2 * half,
+                "{name} {t} s: moored pkf {:.2}″ off the limit, ε_U·t/2 = {half:.2}″",
+                off(&moored)
+            );
+            assert!(moored.error[2].abs() < 3.0 * moored.sigma[2]);
+        }
+    }
+}
+
+/// The assumption fails: `static` with noise and every bias, the ship turning slowly at a constant
+/// rate (a yaw wave of one day's period through its zero). At 1 °/h the heading's trend is
+/// inconsistent with the bias specification and moored `pkf` falls back to the prior: its answer is
+/// plain `pkf`'s to the bit. At 0.03 °/h (within the gate: 3σ of 0.01 °/h) the turn is taken for a
+/// bias and moves the heading, by less than the turn's r·t/2 beyond what the public biases' ε_U·t/2
+/// moves it, and the σ still covers the error (within 3σ, seeds 1–4).
+#[test]
+fn moored_pkf_on_a_turning_ship_is_not_confidently_wrong() {
+    let times = [1800.0, HOUR];
+    for rate_dph in [1.0, 0.03] {
+        let mut sc = scenario("static", false);
+        let period = 24.0 * HOUR;
+        let amplitude = rate_dph / 3600.0 * period / std::f64::consts::TAU;
+        sc.angular_waves[2] = vec![sins_align::sim::Wave {
+            amplitude,
+            period_s: period,
+            phase_deg: 0.0,
+        }];
+        let plain = MethodConfig::by_name("pkf").unwrap().with_tn(HOUR);
+        let methods = [plain, moored_pkf(HOUR)];
+        for seed in 1..=4 {
+            let e = judge_run(&sc, seed, &methods, &context(&sc), &times).unwrap();
+            for (k, &t) in times.iter().enumerate() {
+                let [plain, moored] = [0, 1].map(|m| e[m][k].unwrap());
+                println!(
+                    "{rate_dph} °/h, seed {seed}, {t} s: yaw pkf {:.1}″, moored {:.1}″ (σ {:.1}″)",
+                    plain.error[2] / ARCSEC,
+                    moored.error[2] / ARCSEC,
+                    moored.sigma[2] / ARCSEC
+                );
+                if rate_dph > 0.1 {
+                    assert_eq!(plain.error, moored.error, "{rate_dph} °/h at {t} s");
+                } else {
+                    let (_, drift, _) = yaw_limit(&sc, t);
+                    let turn = rate_dph * t / 2.0;
+                    let shift = (moored.error[2] - plain.error[2]) / ARCSEC;
+                    assert!(
+                        shift.abs() < turn + drift / 2.0,
+                        "{rate_dph} °/h, seed {seed}, {t} s: moored moved the yaw by {shift:.1}″ (r·t/2 = {turn:.1}″, ε_U·t/2 = {:.1}″)",
+                        drift / 2.0
+                    );
+                }
+                assert!(
+                    moored.error[2].abs() < 3.0 * moored.sigma[2],
+                    "{rate_dph} °/h, seed {seed}, {t} s: yaw {:.1}″, σ {:.1}″",
+                    moored.error[2] / ARCSEC,
+                    moored.sigma[2] / ARCSEC
+                );
+            }
+        }
+    }
 }

@@ -446,6 +446,7 @@ mod tests {
         first_length: 0.0,
         latitude: 0.0,
         rate: 0.0,
+        moored: false,
     };
 
     /// The rate columns' series and closed forms agree where they meet, and the series is what

@@ -70,6 +70,23 @@ pub struct ShapePrior {
     /// Of the apparent Earth rate's relative offset η about 0 ([`rate_sigma`]), the prior of the
     /// axis filters' rate columns; 0 holds it at 0 (and the fusion leaves those columns out).
     pub rate: f64,
+    /// Whether the base is moored (a bounded heading): the heading's trend then measures the vertical
+    /// gyro bias ([`super::moored`]), a row of the fit on δL and η ([`AxisRow`]).
+    pub moored: bool,
+}
+
+/// A measurement of the apparent axis's offsets: `value` = `latitude`·δL + `rate`·η, within
+/// `variance` (the vertical gyro bias from a moored heading, [`super::moored::VerticalBias::row`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisRow {
+    /// The measured combination (rad).
+    pub value: f64,
+    /// Its variance (rad²).
+    pub variance: f64,
+    /// Coefficient of δL.
+    pub latitude: f64,
+    /// Coefficient of η; with η held (no rate columns) its part, at η's prior σ, is noise.
+    pub rate: f64,
 }
 
 /// Unknowns of the fit: the rotation δ (3), the column lengths λ1..λ3, the latitude offset δL and the
@@ -80,7 +97,7 @@ const UNKNOWNS: usize = 8;
 /// three axes' first three parameters, and η·λ_j·C·A_η e_j their rate columns (`a_rate`, when the
 /// model has them and `prior.rate` > 0), in their covariance metric (A_L = ∂A/∂L, `a_lat`), with
 /// λ1 = 1 and δL = 0 a priori within `prior` (a zero σ holds its parameter; η's prior is already in
-/// the axes' rate columns). Returns the rotation, the 3×3 covariance of the rotation error δ (rad², a
+/// the axes' rate columns), and `row` as one more measurement of δL and η when given. Returns the rotation, the 3×3 covariance of the rotation error δ (rad², a
 /// small rotation in i0: C = Ĉ·(I + δ×)) and the fitted shape (A + δL·A_L with its first column at
 /// the fitted length λ1), or `None` if a matrix is singular.
 pub fn fuse(
@@ -90,6 +107,7 @@ pub fn fuse(
     a_rate: Option<&Matrix3x2<f64>>,
     c_i0_to_b0: &Matrix3<f64>,
     prior: ShapePrior,
+    row: Option<&AxisRow>,
 ) -> Option<(Matrix3<f64>, Matrix3<f64>, Matrix3<f64>)> {
     let a_rate = a_rate.filter(|_| prior.rate > 0.0);
     // The axes' parameters the fit uses: the three rotation columns, then the two rate columns.
@@ -139,6 +157,21 @@ pub fn fuse(
             let jw = jac.transpose() * w;
             normal += &jw * &jac;
             rhs += &jw * &residual;
+        }
+        if let Some(r) = row {
+            // value = a·δL + b·η; with η held its part is noise at η's prior σ.
+            let (b, variance) = match a_rate {
+                Some(_) => (r.rate, r.variance),
+                None => (0.0, r.variance + (r.rate * prior.rate).powi(2)),
+            };
+            let (jac, information) = ([(6, r.latitude), (7, b)], variance.recip());
+            let residual = r.value - r.latitude * lat - b * eta;
+            for (k, a) in jac {
+                rhs[k] += information * a * residual;
+                for (l, c) in jac {
+                    normal[(k, l)] += information * a * c;
+                }
+            }
         }
         // The priors λ1 = 1 ± σ and δL = 0 ± σ; a zero σ holds the parameter (row and column
         // decoupled), and so does the absence of rate columns for η.

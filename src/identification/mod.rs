@@ -10,6 +10,7 @@ pub mod basis;
 pub mod coloured;
 pub mod filter;
 pub mod fusion;
+pub mod moored;
 pub mod sway;
 
 pub use basis::{Basis, Domain, Model, Pair, MAX_PARAMS};
@@ -49,13 +50,15 @@ pub struct Fused {
 
 /// Fuses the snapshots, starting from the TRIAD solution at `t`; `None` for the truncated power basis or
 /// when a covariance is singular. It depends only on the snapshots, so a caller computes it once per
-/// measurement update rather than once per epoch.
+/// measurement update rather than once per epoch. `row` is a further measurement of the apparent
+/// axis's offsets (a moored heading's vertical gyro bias, [`moored`]), if any.
 pub fn fuse_axes(
     basis: &Basis,
     earth: &Earth,
     axes: &[AxisSnapshot; 3],
     t: f64,
     first: FirstVector,
+    row: Option<&fusion::AxisRow>,
 ) -> Option<Fused> {
     let model = basis.model();
     let a = model.rotation_coefficients(earth)?;
@@ -74,6 +77,7 @@ pub fn fuse_axes(
         a_rate.as_ref(),
         &start.transpose(),
         model.shape_prior()?,
+        row,
     )?;
     Some(Fused {
         c_i0_to_b0,

@@ -14,6 +14,7 @@
 use super::{estimate_from, noise_floor, Estimate, SensorBiases, SensorNoise, Solver};
 use crate::attitude::skew;
 use crate::earth::Earth;
+use crate::identification::moored::HeadingDrift;
 use crate::identification::{
     fuse_axes, reconstruct, AxisSnapshot, Basis, Disturbance, FirstVector, Fused, Model, NoiseLaw,
     MAX_PARAMS,
@@ -67,6 +68,11 @@ pub struct Identified {
     /// `update_t` on the first estimate asked for after they were taken (`None` inside: the
     /// reconstruction was degenerate).
     solved: OnceCell<Option<(Matrix3<f64>, Vector3<f64>)>>,
+    /// The vertical gyro bias from the heading's trend, on a moored base (the fusion's
+    /// `ShapePrior::moored`).
+    drift: Option<HeadingDrift>,
+    /// C_{i0}^{b0} of the answer at the latest measurement update, when `drift` is kept.
+    answered: Option<Matrix3<f64>>,
 }
 
 impl Identified {
@@ -78,7 +84,16 @@ impl Identified {
         biases: SensorBiases,
         start_s: f64,
     ) -> Self {
+        let moored = config.fused && config.model.shape_prior().is_some_and(|p| p.moored);
+        let drift = match config.disturbance {
+            Some(d) if moored && biases.gyro > 0.0 => {
+                Some(HeadingDrift::new(earth, d.arw, biases.gyro, biases.accel))
+            }
+            _ => None,
+        };
         Identified {
+            drift,
+            answered: None,
             basis: config.model.basis(),
             config,
             earth,
@@ -142,14 +157,43 @@ impl Solver for Identified {
 
     fn observe(&mut self, epoch: &Epoch, axes: Option<&[AxisSnapshot; 3]>) {
         self.epoch = Some(*epoch);
+        if let Some(drift) = self.drift.as_mut() {
+            drift.sample(epoch);
+        }
         if let Some(axes) = axes {
             self.axes = Some(*axes);
             self.update_t = epoch.t;
             self.solved = OnceCell::new();
             self.innovations = fit_factor(axes);
             if self.config.fused {
+                // The vertical bias with the heading at the latest answer's C_{i0}^{b0} (one update
+                // old): the fused rotation's own level is not the answer's (that is the first
+                // vector's), and a tilt turns the heading's trend at ω_ie cos L times it.
+                let row = match (self.drift.as_mut(), self.answered.as_ref()) {
+                    (Some(drift), Some(c_i0_to_b0)) => drift
+                        .estimate(c_i0_to_b0)
+                        .filter(|b| b.consistent)
+                        .map(|b| b.row(&self.earth, self.biases.accel)),
+                    _ => None,
+                };
                 let c = &self.config;
-                self.fused = fuse_axes(&self.basis, &self.earth, axes, epoch.t, c.first);
+                self.fused = fuse_axes(
+                    &self.basis,
+                    &self.earth,
+                    axes,
+                    epoch.t,
+                    c.first,
+                    row.as_ref(),
+                );
+                if let (Some(drift), Some(f)) = (self.drift.as_mut(), self.fused.as_ref()) {
+                    let first = self.basis.first_pair(&self.earth, epoch.t, c.first);
+                    self.answered =
+                        reconstruct(&self.basis, &self.earth, axes, epoch.t, &first, Some(f))
+                            .map(|(c_b0_to_i0, _)| c_b0_to_i0.transpose());
+                    if let Some(c_i0_to_b0) = &self.answered {
+                        drift.offer_reference(epoch.t, c_i0_to_b0, &f.cov);
+                    }
+                }
                 if c.disturbance.is_some() {
                     self.fusion_factor = self
                         .fused

@@ -45,6 +45,11 @@ pub struct PkfConfig {
     /// epoch's (false, the default: with the share following u(t) the noise-free 4 h run ends 59″
     /// off where the limit allows 52.5 ± 4.2″, tests/long_run.rs; docs/long-runs.md).
     pub follow_up: bool,
+    /// The base is moored (it sways about a mean heading, it does not turn): the trend of the
+    /// computed heading then measures the vertical gyro bias, which the fusion takes as a row on
+    /// the apparent axis's latitude and rate (identification::moored; docs/long-runs.md). An
+    /// estimate inconsistent with the bias specification (a turning ship) is not used.
+    pub moored: bool,
 }
 
 impl Default for PkfConfig {
@@ -56,6 +61,7 @@ impl Default for PkfConfig {
             sway: None,
             sway_window_s: 60.0,
             follow_up: false,
+            moored: false,
         }
     }
 }
@@ -70,6 +76,7 @@ impl PkfConfig {
                 first_length: first_length_sigma(gyro, accel, g),
                 latitude: latitude_sigma(gyro, accel, g),
                 rate: rate_sigma(gyro),
+                moored: self.moored,
             },
         };
         IdentificationConfig {
