@@ -453,13 +453,14 @@ fn moored_pkf_measures_the_vertical_gyro_bias() {
 /// The assumption fails: `static` with noise and every bias, the ship turning slowly at a constant
 /// rate (a yaw wave of one day's period through its zero). At 1 °/h the heading's trend is
 /// inconsistent with the bias specification and moored `pkf` falls back to the prior: its answer is
-/// plain `pkf`'s to the bit. At 0.03 °/h (within the gate: 3σ of 0.01 °/h) the turn is taken for a
-/// bias and moves the heading, by less than the turn's r·t/2 beyond what the public biases' ε_U·t/2
-/// moves it, and the σ still covers the error (within 3σ, seeds 1–4).
+/// plain `pkf`'s to the bit (and so it is at 0.03 °/h, which with the scenario's own ε_U of
+/// 0.0105 °/h lies beyond the gate). At 0.015 °/h the sum is within the gate (3σ of 0.01 °/h): the
+/// turn is taken for a bias and moves the heading by up to the gate's 3σ·t/2 (plus half for the
+/// north bias's and the level's parts), and the σ still covers the error (within 3σ, seeds 1–4).
 #[test]
 fn moored_pkf_on_a_turning_ship_is_not_confidently_wrong() {
     let times = [1800.0, HOUR];
-    for rate_dph in [1.0, 0.03] {
+    for rate_dph in [1.0, 0.03, 0.015] {
         let mut sc = scenario("static", false);
         let period = 24.0 * HOUR;
         let amplitude = rate_dph / 3600.0 * period / std::f64::consts::TAU;
@@ -483,13 +484,14 @@ fn moored_pkf_on_a_turning_ship_is_not_confidently_wrong() {
                 if rate_dph > 0.1 {
                     assert_eq!(plain.error, moored.error, "{rate_dph} °/h at {t} s");
                 } else {
-                    let (_, drift, _) = yaw_limit(&sc, t);
-                    let turn = rate_dph * t / 2.0;
+                    // The largest rate the gate lets through, 3σ of the bias specification, taken
+                    // for ε_U, turns the heading by up to its ·t/2; half as much again for the
+                    // north bias's and the level's parts (docs/long-runs.md).
+                    let gate = 3.0 * context(&sc).biases.gyro * t / 2.0 / ARCSEC;
                     let shift = (moored.error[2] - plain.error[2]) / ARCSEC;
                     assert!(
-                        shift.abs() < turn + drift / 2.0,
-                        "{rate_dph} °/h, seed {seed}, {t} s: moored moved the yaw by {shift:.1}″ (r·t/2 = {turn:.1}″, ε_U·t/2 = {:.1}″)",
-                        drift / 2.0
+                        shift.abs() < 1.5 * gate,
+                        "{rate_dph} °/h, seed {seed}, {t} s: moored moved the yaw by {shift:.1}″ (the gate's 3σ·t/2 = {gate:.1}″)"
                     );
                 }
                 assert!(
