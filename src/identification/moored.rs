@@ -296,8 +296,20 @@ mod tests {
 
     /// Feeds `duration` s of a body at rest in n with heading ψ0 + `turn`·t + `sway`·sin(Ωt) and
     /// a gyro-propagated frame turned by `bias`·t about the body's up; the reference is the truth
-    /// turned by the small rotation `offset` (i0), the estimate is asked at the truth.
+    /// turned by the small rotation `offset` (i0), the estimate is asked at the truth (twice: the
+    /// estimator keeps count of the refused ones).
     fn run(bias: f64, turn: f64, sway: f64, offset: Vector3<f64>, duration: f64) -> VerticalBias {
+        run_counted(bias, turn, sway, offset, duration).0
+    }
+
+    /// As [`run`], with how many of the two estimates were refused.
+    fn run_counted(
+        bias: f64,
+        turn: f64,
+        sway: f64,
+        offset: Vector3<f64>,
+        duration: f64,
+    ) -> (VerticalBias, u64) {
         let earth = Earth::new(40.0 * DEG, 0.0);
         let c_b0_to_n0 = euler_to_dcm(&Vector3::new(1.0 * DEG, -2.0 * DEG, 30.0 * DEG));
         // b0 is the body at t = 0, i0 = n at t = 0 rotated by C_e^n: C_b0^i0 = C_n^i0(0)·C_b0^n(0).
@@ -325,7 +337,8 @@ mod tests {
             drift.sample(&epoch);
             t += step;
         }
-        drift.estimate(&c_i0_to_b0).unwrap()
+        drift.estimate(&c_i0_to_b0).unwrap();
+        (drift.estimate(&c_i0_to_b0).unwrap(), drift.rejected())
     }
 
     #[test]
@@ -359,7 +372,11 @@ mod tests {
 
     #[test]
     fn a_turning_ship_is_refused() {
-        let b = run(0.0, 1.0 * DPH, 0.0, Vector3::zeros(), 1800.0);
+        let (b, rejected) = run_counted(0.0, 1.0 * DPH, 0.0, Vector3::zeros(), 1800.0);
         assert!(!b.consistent, "{b:?}");
+        assert_eq!(rejected, 2);
+        let (b, rejected) = run_counted(0.01 * DPH, 0.0, 0.0, Vector3::zeros(), 1800.0);
+        assert!(b.consistent, "{b:?}");
+        assert_eq!(rejected, 0);
     }
 }
