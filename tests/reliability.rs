@@ -429,11 +429,15 @@ fn a_killed_alignd_restarts_and_running_subscribers_receive_again() {
     assert!(!log.contains("ERROR"), "{log}");
 }
 
-/// Items 3 and 4: replay at maximum speed to four consumers; one is stalled (SIGSTOP) and one
-/// killed with SIGKILL mid-stream. alignd never blocks: the replay (flow-controlled by alignd's
-/// answers) finishes, the two healthy consumers receive every answer without a loss, nothing is
-/// lost inside alignd (received = accepted + rejected, published = accepted), and the stalled
-/// consumer, once continued, reports its own overflow losses.
+/// Items 3 and 4: replay at 500× real time (100 000 samples/s, far beyond any IMU) to four
+/// consumers; one is stalled (SIGSTOP) and one killed with SIGKILL mid-stream. alignd never
+/// blocks: the replay (flow-controlled by alignd's answers) finishes, the two healthy consumers
+/// receive every answer without a loss, nothing is lost inside alignd (received = accepted +
+/// rejected, published = accepted), and the stalled consumer, once continued, reports its own
+/// overflow losses. Not `--speed max`: alignd then answers as fast as it can (about 300 000
+/// samples/s here), and a healthy consumer that the loaded 2-core machine deschedules for the
+/// 13 ms its 4096-sample buffer lasts at that rate loses samples by design (safe overflow), which
+/// is not what this test is about; at 100 000 samples/s the buffer lasts 41 ms.
 #[test]
 fn overload_with_a_stalled_and_a_killed_consumer_loses_nothing_inside_alignd() {
     let _turn = serial();
@@ -457,7 +461,7 @@ fn overload_with_a_stalled_and_a_killed_consumer_loses_nothing_inside_alignd() {
     // ... then one consumer stalls, and the stream goes on at maximum speed (the same stream:
     // --from keeps seq and times, so alignd sees no gap).
     stalled.signal("STOP");
-    let mut play = replay(&dir, &prefix, "overload", "120", "max", &["--from", "200"]);
+    let mut play = replay(&dir, &prefix, "overload", "120", "500", &["--from", "200"]);
     for _ in 0..1000 {
         killed.line(STARTUP);
     }
