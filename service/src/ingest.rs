@@ -87,8 +87,9 @@ pub struct Settings {
 const CONTROL_PERIOD: Duration = Duration::from_millis(50);
 
 /// The ingest stage: runs until SIGINT/SIGTERM (then drains what iceoryx2 still holds and
-/// returns `Ok`) or until the next stage is gone. Everything accepted goes to `out`: the first
-/// queue, or the method stages and the publish step on this thread.
+/// returns `Ok`) or until the next stage is gone. Everything accepted goes to `out`: the method
+/// stages and the publish step on this thread (per message, or with `--parallel-axes` per
+/// wake-up's batch when batches pay).
 pub fn serve(settings: &Settings, mut out: impl Inlet) -> anyhow::Result<()> {
     // Default signal handling: SIGINT/SIGTERM end the subscriber's wait with `Interrupted`.
     let node = create_node("alignd")?;
@@ -167,11 +168,11 @@ pub fn serve(settings: &Settings, mut out: impl Inlet) -> anyhow::Result<()> {
 /// How long the ingest stage waits for the publish stage's `P/attitude` publisher.
 const PUBLISHER_WAIT: Duration = Duration::from_secs(10);
 
-/// Waits until `P/attitude` has a publisher (the publish stage: already open on this thread by
-/// default, started at the same time on its own with `--parallel-axes`) before subscribing to
-/// `P/imu`: a source such as `sensor-replay` starts sending once `P/imu` has a subscriber and
-/// then paces itself by the answers, so alignd must be able to answer by then. Gives up (with a warning) after [`PUBLISHER_WAIT`]; the publish stage reports its own
-/// error.
+/// Waits until `P/attitude` has a publisher (the publish stage, opened on this thread before
+/// [`serve`] is called) before subscribing to `P/imu`: a source such as `sensor-replay` starts
+/// sending once `P/imu` has a subscriber and then paces itself by the answers, so alignd must
+/// be able to answer by then. Gives up (with a warning) after [`PUBLISHER_WAIT`]; the publish
+/// stage reports its own error.
 fn wait_for_answers(
     node: &iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
     prefix: &str,

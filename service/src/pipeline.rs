@@ -26,13 +26,17 @@
 //!   straight on and in a batch, measured as the run goes; cheap axes, or a crowded machine
 //!   where the workers wait for a core, make batches dearer), the [`Batched`] inlet takes each
 //!   message straight on through every stage, by the default's own code, and times one in 16.
-//!   When batches pay, or a losing one is due to be tried again, it collects what the ingest
-//!   stage accepted in one wake-up (everything waiting in `P/imu`, up to `queue_capacity`
-//!   messages) and mechanises it; a batch of one epoch (a paced stream) then goes on message
-//!   by message, and a larger one is spread over the axes: this thread identifies axis 0 while two workers, each
-//!   lent one axis's [`AxisStage`] with the batch's epochs, identify axes 1 and 2, and hand the
-//!   stage and the snapshots back through lock-free bounded crossbeam channels (a waiting
-//!   thread spins briefly before it parks). One hand-off per batch, not per sample.
+//!   When batches pay and a wake-up finds more than one message waiting, or a losing batch is
+//!   due to be tried again and a wake-up finds a trial batch's worth waiting (a backlog), it
+//!   collects what the ingest stage accepts in the next wake-up (everything waiting in
+//!   `P/imu`, up to `queue_capacity` messages) and mechanises it; a batch of one epoch then
+//!   goes on message by message, and a larger one is spread over the axes: this thread
+//!   identifies axis 0 while two workers, each lent one axis's [`AxisStage`] with the batch's
+//!   epochs, identify axes 1 and 2, and hand the stage and the snapshots back through
+//!   lock-free bounded crossbeam channels (a waiting thread spins briefly before it parks).
+//!   One hand-off per batch, not per sample. The workers are started when the first batch is
+//!   collected: a paced stream (one message per wake-up) never collects one, never starts
+//!   them and runs exactly as the default.
 //!
 //! Three kinds of message flow through every stage, in order ([`Msg`]): one per accepted IMU
 //! sample (so every accepted sample gets exactly one attitude answer), restart markers (each
@@ -236,9 +240,9 @@ pub struct Load {
 ///
 /// `open_sink` is called on the thread that then feeds the sink, since the IPC ports are
 /// `!Send`. One thread (`alignd-ingest`) opens the sink, then runs `source` with an [`Inline`]
-/// inlet or, with `parallel_axes`, a [`Batched`] one with two axis workers beside it
-/// (`alignd-axis1`, `alignd-axis2`). Returns the first failure that is not just a consequence
-/// of another stage ending; the others are logged.
+/// inlet or, with `parallel_axes`, a [`Batched`] one, which starts its two axis workers
+/// (`alignd-axis1`, `alignd-axis2`) when it first spreads a batch. Returns the first failure
+/// that is not just a consequence of another stage ending; the others are logged.
 pub fn run<Src, Open, K>(settings: &Settings, source: Src, open_sink: Open) -> anyhow::Result<()>
 where
     Src: FnOnce(&mut dyn Inlet) -> anyhow::Result<()> + Send,
@@ -249,19 +253,14 @@ where
     let capacity = settings.queue_capacity.max(1);
     let parallel = settings.parallel_axes;
     let results = thread::scope(|scope| {
-        let workers = if parallel {
-            match AxisWorkers::spawn(scope) {
-                Ok(workers) => Some(workers),
-                Err(e) => return vec![("spawn", Err(e))],
-            }
-        } else {
-            None
-        };
         let spawned = thread::Builder::new()
             .name("alignd-ingest".to_owned())
-            .spawn_scoped(scope, move || match workers {
-                Some(workers) => run_batched(method, capacity, workers, source, open_sink),
-                None => run_inline(method, source, open_sink),
+            .spawn_scoped(scope, move || {
+                if parallel {
+                    run_batched(method, capacity, source, open_sink)
+                } else {
+                    run_inline(method, source, open_sink)
+                }
             });
         match spawned {
             Ok(handle) => handle.join().unwrap_or_else(|_| {
@@ -314,7 +313,6 @@ where
 fn run_batched<Src, Open, K>(
     method: &Method,
     capacity: usize,
-    workers: AxisWorkers,
     source: Src,
     open_sink: Open,
 ) -> Results
@@ -327,7 +325,7 @@ where
         Ok(sink) => sink,
         Err(e) => return vec![("publish", Err(e))],
     };
-    let mut batched = match Batched::new(method, capacity, workers, sink) {
+    let mut batched = match Batched::new(method, capacity, sink) {
         Ok(batched) => batched,
         Err(e) => return vec![("alignment", Err(e))],
     };
@@ -518,10 +516,12 @@ impl<K: Sink> Inlet for Inline<K> {
 /// each message goes straight on through every stage, exactly as by default. Otherwise it
 /// collects what the ingest stage accepted in one wake-up (at most `capacity` messages) and
 /// takes the batch through mechanisation, the axes (axes 1 and 2 on the workers when the
-/// batch has more than one epoch), the solve and the sink, on the caller's thread.
+/// batch has more than one epoch), the solve and the sink, on the caller's thread. The
+/// workers are started when the first batch is collected: a stream that never has a backlog
+/// never starts them.
 pub struct Batched<K> {
     stages: Box<InlineStages>,
-    workers: AxisWorkers,
+    workers: Workers,
     costs: FanOutCosts,
     sink: K,
     capacity: usize,
@@ -531,27 +531,25 @@ pub struct Batched<K> {
     collecting: bool,
     /// Messages that went straight on since the last flush.
     streamed: usize,
+    /// Messages collected into the batch processed at the last flush.
+    collected: usize,
     load: Load,
     /// As [`Inline::failure`].
     failure: Option<Failure>,
 }
 
 impl<K: Sink> Batched<K> {
-    fn new(
-        method: &Method,
-        capacity: usize,
-        workers: AxisWorkers,
-        sink: K,
-    ) -> anyhow::Result<Batched<K>> {
+    fn new(method: &Method, capacity: usize, sink: K) -> anyhow::Result<Batched<K>> {
         Ok(Batched {
             stages: Box::new(InlineStages::new(method)?),
-            workers,
-            costs: FanOutCosts::new(Instant::now()),
+            workers: Workers::NotStarted,
+            costs: FanOutCosts::new(Instant::now(), capacity.min(TRIAL_BATCH)),
             sink,
             capacity,
             pending: Vec::with_capacity(capacity),
             collecting: false,
             streamed: 0,
+            collected: 0,
             load: Load::default(),
             failure: None,
         })
@@ -576,6 +574,7 @@ impl<K: Sink> Batched<K> {
         // The pending vector is kept for the next batch (no allocation per batch).
         let mut batch = std::mem::take(&mut self.pending);
         let n = batch.len();
+        self.collected = n;
         let [ingest, mechanisation, ..] = &mut self.load.stages;
         ingest.took(n, n);
         mechanisation.took(n, n);
@@ -599,15 +598,18 @@ impl<K: Sink> Batched<K> {
         let [.., solve, publish] = &mut self.load.stages;
         solve.took(mechanised.len(), mechanised.len());
         publish.took(mechanised.len(), mechanised.len());
-        if epochs < 2 {
-            // Nothing to spread (a paced stream): on through the inline axes, as by default.
+        let workers = match (&self.workers, epochs) {
+            (Workers::Running(workers), 2..) => Some(workers),
+            // Nothing to spread (the backlog has gone): on through the inline axes.
+            _ => None,
+        };
+        let Some(workers) = workers else {
             for msg in mechanised {
                 self.stages.onward(msg, &mut self.sink, &self.load)?;
             }
             return Ok(());
-        }
-        let identified = self
-            .workers
+        };
+        let identified = workers
             .identify(&mut self.stages.axes, mechanised)
             .map_err(alignment)?;
         for msg in identified {
@@ -635,7 +637,7 @@ impl<K: Sink> Inlet for Batched<K> {
         let limit = if self.costs.pays() {
             self.capacity
         } else {
-            self.capacity.min(TRIAL_BATCH)
+            self.costs.trial_batch
         };
         if self.pending.len() >= limit {
             self.flush()?;
@@ -661,7 +663,9 @@ impl<K: Sink> Inlet for Batched<K> {
                 stage.took(streamed, streamed);
             }
         }
-        self.collecting = self.costs.collect(Instant::now());
+        // How much was waiting: the messages of this wake-up, or of the batch it ended.
+        let backlog = streamed + std::mem::take(&mut self.collected);
+        self.collecting = self.costs.collect(backlog, Instant::now) && self.workers.start();
         Ok(())
     }
 }
@@ -673,6 +677,32 @@ const TIMED_EVERY: usize = 16;
 type AxisJob = (AxisStage, Vec<Epoch>);
 type AxisDone = (AxisStage, Vec<Option<AxisSnapshot>>);
 
+/// The axis workers of [`Batched`], started when the first batch is collected.
+enum Workers {
+    /// No batch has been collected yet.
+    NotStarted,
+    /// Started.
+    Running(AxisWorkers),
+    /// They could not be started: the axes stay on the ingest thread, no batch is collected.
+    Unavailable,
+}
+
+impl Workers {
+    /// Whether the workers run, started now if they were not yet (outside any timed batch).
+    fn start(&mut self) -> bool {
+        if let Workers::NotStarted = self {
+            *self = match AxisWorkers::spawn() {
+                Ok(workers) => Workers::Running(workers),
+                Err(e) => {
+                    warn!("{e:#}: every message goes straight on, batches are not tried again");
+                    Workers::Unavailable
+                }
+            };
+        }
+        matches!(self, Workers::Running(_))
+    }
+}
+
 /// The two workers that identify axes 1 and 2 of a batch.
 struct AxisWorkers {
     jobs: [Sender<AxisJob>; 2],
@@ -680,8 +710,9 @@ struct AxisWorkers {
 }
 
 impl AxisWorkers {
-    /// Starts the workers (`alignd-axis1`, `alignd-axis2`); they end when this is dropped.
-    fn spawn<'scope>(scope: &'scope thread::Scope<'scope, '_>) -> anyhow::Result<AxisWorkers> {
+    /// Starts the workers (`alignd-axis1`, `alignd-axis2`); each ends when this is dropped
+    /// (its job channel closes).
+    fn spawn() -> anyhow::Result<AxisWorkers> {
         let mut jobs = Vec::with_capacity(2);
         let mut done = Vec::with_capacity(2);
         for axis in 1..=2 {
@@ -689,7 +720,7 @@ impl AxisWorkers {
             let (done_tx, done_rx) = bounded::<AxisDone>(1);
             thread::Builder::new()
                 .name(format!("alignd-axis{axis}"))
-                .spawn_scoped(scope, move || {
+                .spawn(move || {
                     for (mut stage, epochs) in job_rx {
                         let snapshots = epochs.iter().map(|e| stage.update(e)).collect();
                         if done_tx.send((stage, snapshots)).is_err() {
@@ -746,15 +777,18 @@ impl AxisWorkers {
         let snapshots = match axes.axes.take() {
             Some(stages) if epochs.len() > 1 => {
                 let [mut a0, a1, a2] = stages;
+                // A worker only ends early by panicking (its channels stay open while `self`
+                // lives).
+                let ended = |axis| anyhow::anyhow!("the worker of axis {axis} has ended");
                 self.jobs[0]
                     .send((a1, epochs.clone()))
-                    .map_err(|_| Disconnected)?;
+                    .map_err(|_| ended(1))?;
                 self.jobs[1]
                     .send((a2, epochs.clone()))
-                    .map_err(|_| Disconnected)?;
+                    .map_err(|_| ended(2))?;
                 let s0: Vec<_> = epochs.iter().map(|e| a0.update(e)).collect();
-                let (a1, s1) = self.done[0].recv().map_err(|_| Disconnected)?;
-                let (a2, s2) = self.done[1].recv().map_err(|_| Disconnected)?;
+                let (a1, s1) = self.done[0].recv().map_err(|_| ended(1))?;
+                let (a2, s2) = self.done[1].recv().map_err(|_| ended(2))?;
                 axes.axes = Some([a0, a1, a2]);
                 (0..epochs.len())
                     .map(|k| lockstep([s0[k], s1[k], s2[k]]))
@@ -789,7 +823,10 @@ impl AxisWorkers {
 /// batch is first tried [`MIN_TRIAL_GAP`] into the run; one that did not pay is tried again
 /// only after a gap of time that doubles after each loss, up to [`MAX_TRIAL_GAP`]. So a losing
 /// trial (a few ms at worst, on a crowded machine) costs well under 1 % of the time, and a
-/// machine that frees up is noticed within the gap.
+/// machine that frees up is noticed within the gap. A trial is due only after a wake-up that
+/// had a trial batch's worth of messages waiting (a backlog), and batches that pay are
+/// collected only while more than one message waits per wake-up: a paced stream (one message
+/// per wake-up) always goes straight on, without reading the clock per wake-up.
 #[derive(Debug, Clone, Copy)]
 struct FanOutCosts {
     /// Straight-on time per message, ns (running mean); 0 until measured.
@@ -802,23 +839,27 @@ struct FanOutCosts {
     next_trial: Instant,
     /// The gap after the next losing trial.
     gap: Duration,
+    /// Messages in a trial batch (at least 1).
+    trial_batch: usize,
 }
 
 impl FanOutCosts {
-    /// Costs unknown, the first trial [`MIN_TRIAL_GAP`] after `now`.
-    fn new(now: Instant) -> FanOutCosts {
+    /// Costs unknown, the first trial [`MIN_TRIAL_GAP`] after `now`, of `trial_batch`
+    /// messages.
+    fn new(now: Instant, trial_batch: usize) -> FanOutCosts {
         FanOutCosts {
             straight_ns: 0.0,
             batched_ns: f64::INFINITY,
             seen: 0,
             next_trial: now + MIN_TRIAL_GAP,
             gap: MIN_TRIAL_GAP,
+            trial_batch: trial_batch.max(1),
         }
     }
 }
 
-/// Messages in a batch that tries whether batches pay: enough that the two hand-offs are
-/// spread over a few hundred µs of work.
+/// Messages in a batch that tries whether batches pay (at most the capacity): enough that the
+/// two hand-offs are spread over a few hundred µs of work.
 const TRIAL_BATCH: usize = 256;
 
 /// Weight of the newest measurement in [`FanOutCosts`]' running mean.
@@ -866,10 +907,18 @@ impl FanOutCosts {
         self.batched_ns < self.straight_ns
     }
 
-    /// Whether to collect the next messages into a batch at `now`: the straight-on cost is
-    /// known, and the last batch paid, or the gap after a losing one has passed.
-    fn collect(&self, now: Instant) -> bool {
-        self.straight_ns > 0.0 && (self.pays() || now >= self.next_trial)
+    /// Whether to collect the next wake-up's messages into a batch, after one that found
+    /// `backlog` messages waiting: the straight-on cost is known, and either the last batch
+    /// paid and more than one message waited, or a trial batch's worth waited and the gap
+    /// after the last losing trial has passed at `now()` (read only then).
+    fn collect(&self, backlog: usize, now: impl FnOnce() -> Instant) -> bool {
+        if self.straight_ns == 0.0 {
+            false
+        } else if self.pays() {
+            backlog > 1
+        } else {
+            backlog >= self.trial_batch && now() >= self.next_trial
+        }
     }
 }
 
@@ -1403,15 +1452,12 @@ mod tests {
                 })
                 .unwrap();
         }
-        let got = thread::scope(|scope| {
-            let workers = AxisWorkers::spawn(scope).unwrap();
-            let mut axes = InlineAxes::new(&m).unwrap();
-            let mut got = Vec::new();
-            for batch in mechanised.chunks(100) {
-                got.extend(workers.identify(&mut axes, batch.to_vec()).unwrap());
-            }
-            got
-        });
+        let workers = AxisWorkers::spawn().unwrap();
+        let mut axes = InlineAxes::new(&m).unwrap();
+        let mut got = Vec::new();
+        for batch in mechanised.chunks(100) {
+            got.extend(workers.identify(&mut axes, batch.to_vec()).unwrap());
+        }
         let (want, got) = (snapshots(&expected), snapshots(&got));
         assert_eq!(want.len(), input.len());
         assert!(want.iter().filter(|s| s.is_some()).count() > 10);
@@ -1425,30 +1471,29 @@ mod tests {
         let restart_at = 1500;
         let expected = offline(&m, &input, Some(restart_at));
         let mut outputs = Vec::new();
-        thread::scope(|scope| {
-            let workers = AxisWorkers::spawn(scope).unwrap();
-            let mut b = Batched::new(&m, 64, workers, Collect(&mut outputs)).unwrap();
-            // Batches always pay here: every wake-up's messages are collected and spread.
-            b.costs.straight_ns = f64::INFINITY;
-            b.collecting = true;
-            for (k, (id, sample)) in input.iter().enumerate() {
-                if k == restart_at {
-                    b.send(Msg::Restart(RestartCause::Requested)).unwrap();
-                }
-                let msg = Msg::Sample(Accepted {
-                    id: *id,
-                    sample: *sample,
-                });
-                b.send(msg).unwrap();
-                // Wake-ups of 50 (and the capacity's 64 within none of them).
-                if k % 50 == 49 {
-                    b.flush().unwrap();
-                }
+        let mut b = Batched::new(&m, 64, Collect(&mut outputs)).unwrap();
+        // Batches always pay here: every wake-up's messages are collected and spread.
+        b.costs.straight_ns = f64::INFINITY;
+        b.collecting = b.workers.start();
+        assert!(b.collecting, "the workers were not started");
+        for (k, (id, sample)) in input.iter().enumerate() {
+            if k == restart_at {
+                b.send(Msg::Restart(RestartCause::Requested)).unwrap();
             }
-            b.flush().unwrap();
-            assert!(b.costs.batched_ns.is_finite(), "no batch was spread");
-            assert!(b.collecting, "batches stayed on");
-        });
+            let msg = Msg::Sample(Accepted {
+                id: *id,
+                sample: *sample,
+            });
+            b.send(msg).unwrap();
+            // Wake-ups of 50 (and the capacity's 64 within none of them).
+            if k % 50 == 49 {
+                b.flush().unwrap();
+                assert!(b.collecting, "sample {k}: batches stopped");
+            }
+        }
+        b.flush().unwrap();
+        assert!(b.costs.batched_ns.is_finite(), "no batch was spread");
+        drop(b);
         let got = answers(&outputs);
         assert_eq!(got.len(), input.len(), "one answer per sample");
         for (k, (answer, want)) in got.iter().zip(&expected).enumerate() {
@@ -1458,13 +1503,58 @@ mod tests {
     }
 
     #[test]
+    fn a_stream_without_a_backlog_goes_straight_on_without_workers() {
+        let m = method("pkf", 1);
+        let input = samples(3.0);
+        let mut outputs = Vec::new();
+        let mut b = Batched::new(&m, 64, Collect(&mut outputs)).unwrap();
+        // Every trial due at once, from the first message on.
+        b.costs.next_trial = Instant::now();
+        for (k, (id, sample)) in input.iter().enumerate() {
+            let msg = Msg::Sample(Accepted {
+                id: *id,
+                sample: *sample,
+            });
+            b.send(msg).unwrap();
+            // A paced stream: one message per wake-up, then wake-ups of half a trial batch.
+            if k < 300 || k % 32 == 31 {
+                b.flush().unwrap();
+            }
+            assert!(!b.collecting, "sample {k}: a batch was collected");
+        }
+        assert!(
+            b.costs.straight_ns > 0.0,
+            "the straight-on cost was measured"
+        );
+        assert!(
+            matches!(b.workers, Workers::NotStarted),
+            "the workers were started"
+        );
+        // A wake-up of a whole trial batch: the next one is collected and spread.
+        for (id, sample) in &input[..64] {
+            let msg = Msg::Sample(Accepted {
+                id: *id,
+                sample: *sample,
+            });
+            b.send(msg).unwrap();
+        }
+        b.flush().unwrap();
+        assert!(b.collecting, "no trial after a backlog");
+        assert!(
+            matches!(b.workers, Workers::Running(_)),
+            "the workers were not started for the trial"
+        );
+    }
+
+    #[test]
     fn batches_are_collected_only_while_they_pay() {
         let us = Duration::from_micros;
         let t0 = Instant::now();
-        let mut costs = FanOutCosts::new(t0);
+        let mut costs = FanOutCosts::new(t0, TRIAL_BATCH);
         let later = t0 + MIN_TRIAL_GAP;
+        let backlog = TRIAL_BATCH;
         assert!(
-            !costs.collect(later),
+            !costs.collect(backlog, || later),
             "the straight-on cost is measured first"
         );
         assert!(
@@ -1472,8 +1562,12 @@ mod tests {
             "one message in 16 is timed"
         );
         costs.straight(us(2));
-        assert!(!costs.collect(later - us(1)));
-        assert!(costs.collect(later), "then a batch is tried");
+        assert!(!costs.collect(backlog, || later - us(1)));
+        assert!(
+            !costs.collect(backlog - 1, || later),
+            "a trial needs a backlog of a trial batch"
+        );
+        assert!(costs.collect(backlog, || later), "then a batch is tried");
         // A preempted reading moves the mean by at most COST_WEIGHT of it.
         costs.straight(Duration::from_millis(5));
         assert!(
@@ -1481,14 +1575,19 @@ mod tests {
             "{}",
             costs.straight_ns
         );
-        // A batch at 1 µs per message pays: batches go on.
+        // A batch at 1 µs per message pays: batches go on while more than one message waits,
+        // whatever the time.
         costs.fanned(1000, us(1000), later);
-        assert!(costs.collect(later));
+        assert!(costs.collect(2, || later));
+        assert!(
+            !costs.collect(1, || later),
+            "a paced stream goes straight on"
+        );
         // One at 3 µs per message loses: straight on for MIN_TRIAL_GAP.
         costs.fanned(1000, us(3000), later);
-        assert!(!costs.collect(later + MIN_TRIAL_GAP - us(1)));
+        assert!(!costs.collect(backlog, || later + MIN_TRIAL_GAP - us(1)));
         assert!(
-            costs.collect(later + MIN_TRIAL_GAP),
+            costs.collect(backlog, || later + MIN_TRIAL_GAP),
             "tried again after the gap"
         );
         // Each loss doubles the gap, up to MAX_TRIAL_GAP.
@@ -1496,14 +1595,14 @@ mod tests {
         for _ in 0..10 {
             gap = (gap * 2).min(MAX_TRIAL_GAP);
             costs.fanned(1000, us(3000), now);
-            assert!(!costs.collect(now + gap - us(1)), "gap {gap:?}");
+            assert!(!costs.collect(backlog, || now + gap - us(1)), "gap {gap:?}");
             now += gap;
-            assert!(costs.collect(now), "gap {gap:?}");
+            assert!(costs.collect(backlog, || now), "gap {gap:?}");
         }
         assert_eq!(gap, MAX_TRIAL_GAP);
         // A win resets the gap.
         costs.fanned(1000, us(1000), now);
         costs.fanned(1000, us(3000), now);
-        assert!(costs.collect(now + MIN_TRIAL_GAP));
+        assert!(costs.collect(backlog, || now + MIN_TRIAL_GAP));
     }
 }
