@@ -15,7 +15,8 @@
 //!    (`sensor-replay play --speed max`, every sample answered), the two modes alternating, on
 //!    an otherwise idle machine and with two CPU-bound neighbours (two spinning threads of this
 //!    process, as co-located navigation processes would take the cores): the median time per
-//!    mode and the ratio of the modes' throughputs.
+//!    mode, the ratio of the modes' throughputs, and alignd's CPU time per replay (all its
+//!    threads, from `/proc/<pid>/task/*/schedstat`) with the median of the pairs' CPU ratios.
 //!
 //! ```text
 //! cargo build --release --workspace
@@ -93,7 +94,7 @@ fn main() -> anyhow::Result<()> {
                 bail!("{name}: the worker-thread estimate differs from the one-thread one");
             }
             println!(
-                "{name:>5}  pipeline with parallel axes (3 threads): {:>6.2} M samples/s",
+                "{name:>5}  pipeline with parallel axes, one backlog (straight on): {:>6.2} M samples/s",
                 four / 1e6
             );
             offline.push(json!({"method": name, "threads": 3, "pipeline": "parallel_axes", "samples_per_s": four}));
@@ -165,9 +166,10 @@ fn one_thread(
     Ok(a.estimate())
 }
 
-/// The daemon's pipeline with `parallel_axes` (batches of 1024, axes 1 and 2 of each batch on
-/// two workers), fed from memory: what `alignd --parallel-axes` does with a backlog, without IPC. Returns the
-/// estimate answered to the last sample.
+/// The daemon's pipeline with `parallel_axes` (capacity 1024), fed from memory in one
+/// wake-up: what `alignd --parallel-axes` does with a backlog before a batch is tried (a run
+/// is shorter than the first trial's 1 s), so every message goes straight on and the workers
+/// are not started. Returns the estimate answered to the last sample.
 fn parallel_pipeline(
     options: &AlignmentConfig,
     samples: &[ImuSample],
@@ -340,6 +342,23 @@ fn rss_kib(pid: u32) -> anyhow::Result<u64> {
         .with_context(|| format!("no VmRSS in {path}"))
 }
 
+/// CPU time of every thread of `pid` so far, s (`/proc/<pid>/task/*/schedstat`, ns on a CPU).
+fn cpu_s(pid: u32) -> anyhow::Result<f64> {
+    let tasks = format!("/proc/{pid}/task");
+    let mut ns = 0u64;
+    for task in std::fs::read_dir(&tasks).with_context(|| format!("reading {tasks}"))? {
+        let path = task?.path().join("schedstat");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        ns += text
+            .split_whitespace()
+            .next()
+            .and_then(|v| v.parse::<u64>().ok())
+            .with_context(|| format!("no CPU time in {}: {text:?}", path.display()))?;
+    }
+    Ok(ns as f64 / 1e9)
+}
+
 /// A child process that gets SIGTERM and is waited for when dropped.
 struct Stopping(Child);
 
@@ -405,6 +424,7 @@ fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::V
             })
             .collect();
         let mut seconds = vec![Vec::new(); modes.len()];
+        let mut cpu = vec![Vec::new(); modes.len()];
         let mut run = || -> anyhow::Result<()> {
             for k in 0..repeats {
                 for (m, (mode, flags)) in modes.iter().enumerate() {
@@ -412,8 +432,10 @@ fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::V
                         "bench-replay-{}-{neighbours}-{k}-{mode}",
                         std::process::id()
                     );
-                    let _daemon = start_alignd(&alignd, &prefix, flags)?;
+                    let daemon = start_alignd(&alignd, &prefix, flags)?;
+                    let before = cpu_s(daemon.0.id())?;
                     seconds[m].push(max_speed_replay(&replay, &prefix)?);
+                    cpu[m].push(cpu_s(daemon.0.id())? - before);
                 }
             }
             Ok(())
@@ -429,18 +451,22 @@ fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::V
             .copied()
             .zip(seconds[1].iter().copied())
             .collect();
+        let mut cpu_pairs: Vec<f64> = cpu[1].iter().zip(&cpu[0]).map(|(p, d)| p / d).collect();
         let by_mode: Vec<_> = modes
             .iter()
-            .zip(&mut seconds)
-            .map(|((mode, _), s)| {
-                let median = median(s);
+            .zip(seconds.iter_mut().zip(&mut cpu))
+            .map(|((mode, _), (s, c))| {
+                let median_s = median(s);
+                let cpu_median = median(c);
                 println!(
                     "alignd {mode}, {neighbours} CPU-bound neighbours: {REPLAY_SAMPLES} samples \
-                     at max speed in {median:.3} s median ({:.0} samples/s; runs {s:.3?})",
-                    REPLAY_SAMPLES as f64 / median
+                     at max speed in {median_s:.3} s median ({:.0} samples/s; runs {s:.3?}), \
+                     alignd CPU {cpu_median:.3} s median",
+                    REPLAY_SAMPLES as f64 / median_s
                 );
-                json!({"mode": mode, "seconds": s, "median_s": median,
-                       "samples_per_s": REPLAY_SAMPLES as f64 / median})
+                json!({"mode": mode, "seconds": s, "median_s": median_s,
+                       "samples_per_s": REPLAY_SAMPLES as f64 / median_s,
+                       "cpu_s": c, "cpu_median_s": cpu_median})
             })
             .collect();
         // The replays alternate, so each pair ran in the same phase of a shared host: the median
@@ -448,14 +474,17 @@ fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::V
         let mut pairs: Vec<f64> = paired.iter().map(|(d, p)| d / p).collect();
         let paired_ratio = median(&mut pairs);
         let ratio = median(&mut seconds[0]) / median(&mut seconds[1]);
+        let cpu_ratio = median(&mut cpu_pairs);
         println!(
             "--parallel-axes / default throughput, {neighbours} neighbours: {ratio:.2}× \
-             (median of the {} alternating pairs' ratios {paired_ratio:.2}×)",
+             (median of the {} alternating pairs' ratios {paired_ratio:.2}×); alignd CPU \
+             {cpu_ratio:.2}× the default's (median of the pairs' ratios)",
             pairs.len()
         );
         loads.push(json!({"neighbours": neighbours, "by_mode": by_mode,
                           "parallel_over_default_throughput": ratio,
-                          "paired_ratio_median": paired_ratio}));
+                          "paired_ratio_median": paired_ratio,
+                          "paired_cpu_ratio_median": cpu_ratio}));
     }
     Ok(json!({"samples": REPLAY_SAMPLES, "repeats": repeats, "by_load": loads}))
 }
