@@ -15,8 +15,9 @@
 //!    (`sensor-replay play --speed max`, every sample answered), the two modes alternating, on
 //!    an otherwise idle machine and with two CPU-bound neighbours (two spinning threads of this
 //!    process, as co-located navigation processes would take the cores): the median time per
-//!    mode, the ratio of the modes' throughputs, and alignd's CPU time per replay (all its
-//!    threads, from `/proc/<pid>/task/*/schedstat`) with the median of the pairs' CPU ratios.
+//!    mode, the ratio of the modes' throughputs (the pairs alternate which mode runs first),
+//!    and alignd's CPU time per replay (all its threads, from `/proc/<pid>/task/*/schedstat`)
+//!    with the median of the pairs' CPU ratios.
 //!
 //! ```text
 //! cargo build --release --workspace
@@ -427,7 +428,14 @@ fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::V
         let mut cpu = vec![Vec::new(); modes.len()];
         let mut run = || -> anyhow::Result<()> {
             for k in 0..repeats {
-                for (m, (mode, flags)) in modes.iter().enumerate() {
+                // The order alternates too (default first, then parallel first: ABBA), so
+                // neither mode always runs right after the other's daemon or first in a pair.
+                let mut order: Vec<usize> = (0..modes.len()).collect();
+                if k % 2 == 1 {
+                    order.reverse();
+                }
+                for m in order {
+                    let (mode, flags) = modes[m];
                     let prefix = format!(
                         "bench-replay-{}-{neighbours}-{k}-{mode}",
                         std::process::id()
