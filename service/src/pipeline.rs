@@ -824,17 +824,22 @@ impl AxisWorkers {
 /// only after a gap of time that doubles after each loss, up to [`MAX_TRIAL_GAP`]. So a losing
 /// trial (a few ms at worst, on a crowded machine) costs well under 1 % of the time, and a
 /// machine that frees up is noticed within the gap. A trial is due only after a wake-up that
-/// had a trial batch's worth of messages waiting (a backlog), and batches that pay are
-/// collected only while more than one message waits per wake-up: a paced stream (one message
-/// per wake-up) always goes straight on, without reading the clock per wake-up.
+/// had a trial batch's worth of messages waiting (a backlog), and only the straight-on
+/// messages of the wake-up after such a one are timed, so a trial is compared with the
+/// straight-on cost under the same backlog; batches that pay are collected only while more
+/// than one message waits per wake-up. A paced stream (one message per wake-up) always goes
+/// straight on and reads no clock for it.
 #[derive(Debug, Clone, Copy)]
 struct FanOutCosts {
     /// Straight-on time per message, ns (running mean); 0 until measured.
     straight_ns: f64,
     /// The last spread batch's time per message, ns; infinite until one was tried.
     batched_ns: f64,
-    /// Messages seen straight on (for [`TIMED_EVERY`]).
+    /// Messages seen straight on while timing (for [`TIMED_EVERY`]).
     seen: usize,
+    /// Whether the last wake-up had a trial batch's worth waiting: this one's straight-on
+    /// messages are timed.
+    timing: bool,
     /// When the next batch may be tried.
     next_trial: Instant,
     /// The gap after the next losing trial.
@@ -851,6 +856,7 @@ impl FanOutCosts {
             straight_ns: 0.0,
             batched_ns: f64::INFINITY,
             seen: 0,
+            timing: false,
             next_trial: now + MIN_TRIAL_GAP,
             gap: MIN_TRIAL_GAP,
             trial_batch: trial_batch.max(1),
@@ -872,6 +878,9 @@ const MAX_TRIAL_GAP: Duration = Duration::from_secs(64);
 impl FanOutCosts {
     /// Whether the next straight-on message is to be timed.
     fn time_this(&mut self) -> bool {
+        if !self.timing {
+            return false;
+        }
         let timed = self.seen.is_multiple_of(TIMED_EVERY);
         self.seen += 1;
         timed
@@ -907,11 +916,13 @@ impl FanOutCosts {
         self.batched_ns < self.straight_ns
     }
 
-    /// Whether to collect the next wake-up's messages into a batch, after one that found
-    /// `backlog` messages waiting: the straight-on cost is known, and either the last batch
-    /// paid and more than one message waited, or a trial batch's worth waited and the gap
-    /// after the last losing trial has passed at `now()` (read only then).
-    fn collect(&self, backlog: usize, now: impl FnOnce() -> Instant) -> bool {
+    /// After a wake-up that found `backlog` messages waiting: whether to collect the next
+    /// wake-up's messages into a batch (the straight-on cost is known, and either the last
+    /// batch paid and more than one message waited, or a trial batch's worth waited and the
+    /// gap after the last losing trial has passed at `now()`, read only then); and whether to
+    /// time its straight-on messages (a trial batch's worth waited).
+    fn collect(&mut self, backlog: usize, now: impl FnOnce() -> Instant) -> bool {
+        self.timing = backlog >= self.trial_batch;
         if self.straight_ns == 0.0 {
             false
         } else if self.pays() {
@@ -1522,24 +1533,25 @@ mod tests {
             }
             assert!(!b.collecting, "sample {k}: a batch was collected");
         }
-        assert!(
-            b.costs.straight_ns > 0.0,
-            "the straight-on cost was measured"
-        );
+        assert_eq!(b.costs.straight_ns, 0.0, "messages were timed");
         assert!(
             matches!(b.workers, Workers::NotStarted),
             "the workers were started"
         );
-        // A wake-up of a whole trial batch: the next one is collected and spread.
-        for (id, sample) in &input[..64] {
-            let msg = Msg::Sample(Accepted {
-                id: *id,
-                sample: *sample,
-            });
-            b.send(msg).unwrap();
+        // Wake-ups of a whole trial batch: the second one is timed, the third collected and
+        // spread.
+        for wake_up in 0..2 {
+            for (id, sample) in &input[..64] {
+                let msg = Msg::Sample(Accepted {
+                    id: *id,
+                    sample: *sample,
+                });
+                b.send(msg).unwrap();
+            }
+            b.flush().unwrap();
+            assert_eq!(b.collecting, wake_up == 1, "wake-up {wake_up}");
         }
-        b.flush().unwrap();
-        assert!(b.collecting, "no trial after a backlog");
+        assert!(b.costs.straight_ns > 0.0, "the backlog was not timed");
         assert!(
             matches!(b.workers, Workers::Running(_)),
             "the workers were not started for the trial"
@@ -1553,13 +1565,16 @@ mod tests {
         let mut costs = FanOutCosts::new(t0, TRIAL_BATCH);
         let later = t0 + MIN_TRIAL_GAP;
         let backlog = TRIAL_BATCH;
+        assert!(!costs.time_this(), "nothing is timed before a backlog");
+        assert!(!costs.collect(backlog - 1, || later));
+        assert!(!costs.time_this(), "nor after less than a trial batch");
         assert!(
             !costs.collect(backlog, || later),
             "the straight-on cost is measured first"
         );
         assert!(
             costs.time_this() && !costs.time_this(),
-            "one message in 16 is timed"
+            "one message in 16 is timed after a backlog"
         );
         costs.straight(us(2));
         assert!(!costs.collect(backlog, || later - us(1)));
