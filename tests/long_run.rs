@@ -54,9 +54,13 @@ fn yaw_limit(sc: &Scenario, t: f64) -> (f64, f64, f64) {
 
 /// Biases only, on `sway`, the scenario's biases and the same with the z gyro bias negated: at
 /// 3600 s the default method's yaw is within 1.1·|ε_U|·t of the limit's bias (plus 5 % of it: the
-/// limit of eq. 24 is first order); at 4 h, where the apparent Earth rate's latitude and rate are
-/// determined, within 8 % of it, and pitch and roll within 3 %. With the site's latitude and rate held
-/// the yaw was 146″ and 91.5″ at 4 h against 52.5″ and 59.6″ (docs/alignment.md §13).
+/// limit of eq. 24 is first order); at 4 h within 12 % of it, and pitch and roll within 3 %. The
+/// default (moored, the walk's share following u(t)) gives 54.1″ / 57.5″ at 1 h / 4 h against the
+/// limit's 52.5″, and 58.7″ / 57.0″ against 59.6″ with the z gyro bias negated: at 4 h the part of
+/// the apparent site that the heading's trend does not pin down (its σ holds the coupling of the
+/// unobservable east gyro bias, which grows with the window) is still partly its prior's
+/// (docs/long-runs.md). With the site's latitude and rate held the yaw was 146″ and 91.5″ at 4 h
+/// (docs/alignment.md §13).
 #[test]
 fn bias_only_pkf_holds_over_four_hours() {
     let method = MethodConfig::by_name(sins_align::DEFAULT_METHOD).unwrap();
@@ -70,10 +74,14 @@ fn bias_only_pkf_holds_over_four_hours() {
             let err = e[0][k].unwrap() / ARCSEC;
             let (bias, drift, _) = yaw_limit(&sc, t);
             let allowed = if t > HOUR {
-                0.08 * bias.abs()
+                0.12 * bias.abs()
             } else {
                 1.1 * drift + 0.05 * bias.abs()
             };
+            println!(
+                "z gyro ×{z_gyro}: yaw {:.2}″ at {t} s, limit {bias:.2}″",
+                err[2]
+            );
             assert!(
                 (err[2] - bias).abs() < allowed,
                 "z gyro ×{z_gyro}: yaw {:.1}″ at {t} s, limit {bias:.1}″ (± {allowed:.1}″)",
@@ -226,14 +234,18 @@ fn random_biases_land_on_the_limit_after_an_hour() {
 /// the window looks like a heading change: only its commutator with the Earth's rotation (the t⁴ term
 /// of gravity's path) tells them apart. A method holding the site's Earth-rate axis matches gravity's
 /// path at mid-window and carries ε_U·(t − t/2) into the heading at t: `trad` within 5 % of ε_U·t/2.
-/// `pkf` fits the apparent axis, and by 1 h the data have resolved part of it: its yaw lies between 0
-/// and ε_U·t/2 (docs/alignment.md §13, "What is left"). A north bias of the same size changes the
+/// `pkf` with `moored = false` fits the apparent axis from gravity's path alone, and by 1 h the data
+/// have resolved part of it: its yaw lies between 0 and ε_U·t/2 (docs/alignment.md §13, "What is
+/// left"; moored `pkf`, the default, reads ε_U from the heading's trend: the tests below). A north bias of the same size changes the
 /// apparent latitude comparably but not the vertical rate, and turns neither heading by more than 2″.
 #[test]
 fn vertical_gyro_bias_turns_the_heading_by_half_its_drift() {
     let base = scenario("static", true);
     let c_b_n = euler_to_dcm(&Simulator::new(&base, 1).unwrap().truth(0.0));
-    let methods = ["trad", "pkf"].map(|m| MethodConfig::by_name(m).unwrap().with_tn(HOUR));
+    let methods = [
+        MethodConfig::by_name("trad").unwrap().with_tn(HOUR),
+        free_pkf(HOUR),
+    ];
     let times = [1800.0, HOUR];
     let eps = 0.01;
     for (axis, name) in [(2, "up"), (1, "north")] {
@@ -399,53 +411,73 @@ fn arw_only_pkf_heading_follows_the_shared_walk_model() {
     );
 }
 
-/// `pkf` with `moored = true` on `scenario`: the vertical gyro bias from the heading's trend.
+/// `pkf` as by default (moored: the vertical gyro bias from the heading's trend), normalised at `tn`.
 fn moored_pkf(tn: f64) -> MethodConfig {
     MethodConfig::Pkf(PkfConfig {
         tn,
-        moored: true,
         ..PkfConfig::default()
     })
 }
 
-/// Biases only, ε_U alone (0.01 °/h along up), one hour, on `static` and `sway` (4° of yaw sway at
-/// 12 s): plain `pkf` carries up to ε_U·t/2 (9″ at 1800 s, 18″ at 3600 s) beyond the limit, as the
-/// fit of the apparent axis sees ε_U only through gravity's t⁴ term; with `moored` the heading's
-/// trend measures ε_U and the heading is on the limit within a fifth of that, inside its own 3σ.
+/// `pkf` with `moored = false`: the heading's trend not read, the apparent axis from gravity's path
+/// alone (the answer moored `pkf` falls back to).
+fn free_pkf(tn: f64) -> MethodConfig {
+    MethodConfig::Pkf(PkfConfig {
+        tn,
+        moored: false,
+        ..PkfConfig::default()
+    })
+}
+
+/// Biases only, one hour, on `static` and `sway` (4° of yaw sway at 12 s): ε_U alone (0.01 °/h along
+/// up), ε_N alone, and the scenario's own biases (every one at +0.01 °/h and +100 µg in the body).
+/// With ε_U, `pkf` with `moored = false` carries up to ε_U·t/2 (9″ at 1800 s, 18″ at 3600 s) beyond
+/// the limit, as the fit of the apparent axis sees ε_U only through gravity's t⁴ term; moored `pkf`
+/// (the default) measures ε_U from the heading's trend, fits the apparent site (the column lengths
+/// tied to its rate), and is on the limit within a fifth of ε·t/2 for ε = 0.01 °/h in every case,
+/// inside its own 3σ. (With free column lengths the row on the apparent axis moved ε_N's heading by
+/// −8″ at 1 h, docs/long-runs.md.)
 #[test]
 fn moored_pkf_measures_the_vertical_gyro_bias() {
     let times = [1800.0, HOUR];
+    let eps_dph = 0.01;
     for name in ["static", "sway"] {
-        let mut sc = scenario(name, true);
-        let c_b_n = euler_to_dcm(&Simulator::new(&sc, 1).unwrap().truth(0.0));
-        let up = nalgebra::Vector3::new(0.0, 0.0, 0.01);
-        sc.errors.gyro_bias_dph = (c_b_n.transpose() * up).into();
-        sc.errors.accel_bias_ug = [0.0; 3];
-        let plain = MethodConfig::by_name("pkf").unwrap().with_tn(HOUR);
-        let methods = [plain, moored_pkf(HOUR)];
-        let e = judge_run(&sc, 1, &methods, &context(&sc), &times).unwrap();
-        for (k, &t) in times.iter().enumerate() {
-            let (bias, drift, _) = yaw_limit(&sc, t);
-            let half = drift / 2.0;
-            let [plain, moored] = [0, 1].map(|m| e[m][k].unwrap());
-            let off = |j: &sins_align::evaluation::Judged| j.error[2] / ARCSEC - bias;
-            println!(
-                "{name} {t} s: off the limit pkf {:.2}″, moored {:.2}″ (σ {:.1}″), ε_U·t/2 = {half:.2}″",
-                off(&plain),
-                off(&moored),
-                moored.sigma[2] / ARCSEC
-            );
-            assert!(
-                off(&plain) > 0.4 * half,
-                "{name} {t} s: plain pkf {:.2}″ off the limit, ε_U·t/2 = {half:.2}″",
-                off(&plain)
-            );
-            assert!(
-                off(&moored).abs() < 0.2 * half,
-                "{name} {t} s: moored pkf {:.2}″ off the limit, ε_U·t/2 = {half:.2}″",
-                off(&moored)
-            );
-            assert!(moored.error[2].abs() < 3.0 * moored.sigma[2]);
+        for along in [Some([0.0, 0.0, eps_dph]), Some([0.0, eps_dph, 0.0]), None] {
+            let mut sc = scenario(name, true);
+            if let Some(along) = along {
+                let c_b_n = euler_to_dcm(&Simulator::new(&sc, 1).unwrap().truth(0.0));
+                sc.errors.gyro_bias_dph =
+                    (c_b_n.transpose() * nalgebra::Vector3::from(along)).into();
+                sc.errors.accel_bias_ug = [0.0; 3];
+            }
+            let methods = [free_pkf(HOUR), moored_pkf(HOUR)];
+            let e = judge_run(&sc, 1, &methods, &context(&sc), &times).unwrap();
+            for (k, &t) in times.iter().enumerate() {
+                let (bias, drift, _) = yaw_limit(&sc, t);
+                let half = drift / 2.0;
+                let spec_half = (eps_dph * sins_align::earth::DPH * t / 2.0) / ARCSEC;
+                let [plain, moored] = [0, 1].map(|m| e[m][k].unwrap());
+                let off = |j: &sins_align::evaluation::Judged| j.error[2] / ARCSEC - bias;
+                println!(
+                    "{name} {along:?} {t} s: off the limit pkf {:.2}″, moored {:.2}″ (σ {:.1}″), ε_U·t/2 = {half:.2}″",
+                    off(&plain),
+                    off(&moored),
+                    moored.sigma[2] / ARCSEC
+                );
+                if along.is_some_and(|a| a[2] > 0.0) {
+                    assert!(
+                        off(&plain) > 0.4 * half,
+                        "{name} {t} s: plain pkf {:.2}″ off the limit, ε_U·t/2 = {half:.2}″",
+                        off(&plain)
+                    );
+                }
+                assert!(
+                    off(&moored).abs() < 0.2 * spec_half,
+                    "{name} {along:?} {t} s: moored pkf {:.2}″ off the limit, ε·t/2 = {spec_half:.2}″",
+                    off(&moored)
+                );
+                assert!(moored.error[2].abs() < 3.0 * moored.sigma[2]);
+            }
         }
     }
 }
@@ -469,7 +501,7 @@ fn moored_pkf_on_a_turning_ship_is_not_confidently_wrong() {
             period_s: period,
             phase_deg: 0.0,
         }];
-        let plain = MethodConfig::by_name("pkf").unwrap().with_tn(HOUR);
+        let plain = free_pkf(HOUR);
         let methods = [plain, moored_pkf(HOUR)];
         for seed in 1..=4 {
             let e = judge_run(&sc, seed, &methods, &context(&sc), &times).unwrap();

@@ -89,6 +89,13 @@ pub struct AxisRow {
     pub rate: f64,
 }
 
+/// How the first two columns' lengths follow the up column's λ3 and the rate offset η on an apparent
+/// site (a static base whose gyro bias turns gravity about ω_ie + ε): λ_j = λ3·(1 + η)^k_j, as the
+/// leading terms of the first two columns go as ω² and ω (docs/alignment.md §6.5, "The lengths of
+/// an apparent site"). Used when the row is given: without it, η is only its prior until the data
+/// resolve it after hours, and free lengths keep the heading from following η's error.
+const LENGTH_RATE: [i32; 2] = [2, 1];
+
 /// Unknowns of the fit: the rotation δ (3), the column lengths λ1..λ3, the latitude offset δL and the
 /// rate offset η.
 const UNKNOWNS: usize = 8;
@@ -125,6 +132,8 @@ pub fn fuse(
     let mut lambda = [1.0, 1.0, 1.0];
     let mut lat = 0.0;
     let mut eta = 0.0;
+    // With the vertical gyro bias measured, the lengths follow the apparent site (see `LENGTH_RATE`).
+    let tied = row.is_some();
     let mut normal = SMatrix::<f64, UNKNOWNS, UNKNOWNS>::zeros();
     for _ in 0..ITERATIONS {
         normal = SMatrix::zeros();
@@ -152,6 +161,16 @@ pub fn fuse(
                         .copy_from(&(rk * (eta * lambda[k])).cross(&row).transpose());
                     jac[(3 + k, 3 + k)] = eta * row.dot(&rk);
                     jac[(3 + k, 7)] = lambda[k] * row.dot(&rk);
+                }
+            }
+            if tied {
+                // λ_j = λ3 (1 + η)^k_j: ∂/∂λ3 and ∂/∂η take over the first two lengths' columns.
+                for r in 0..m {
+                    for (j, &k) in LENGTH_RATE.iter().enumerate() {
+                        let d = std::mem::take(&mut jac[(r, 3 + j)]);
+                        jac[(r, 5)] += (1.0 + eta).powi(k) * d;
+                        jac[(r, 7)] += f64::from(k) * lambda[2] * (1.0 + eta).powi(k - 1) * d;
+                    }
                 }
             }
             let jw = jac.transpose() * w;
@@ -196,6 +215,15 @@ pub fn fuse(
                 None => {}
             }
         }
+        if tied {
+            // λ1 and λ2 are no unknowns of their own (λ1's prior, added above, goes with its row).
+            for k in [3, 4] {
+                normal.row_mut(k).fill(0.0);
+                normal.column_mut(k).fill(0.0);
+                normal[(k, k)] = 1.0;
+                rhs[k] = 0.0;
+            }
+        }
         let step = normal.try_inverse()? * rhs;
         c *= Rotation3::from_scaled_axis(step.fixed_rows::<3>(0).into_owned()).into_inner();
         for (l, d) in lambda.iter_mut().zip(step.fixed_rows::<3>(3).iter()) {
@@ -203,6 +231,11 @@ pub fn fuse(
         }
         lat += step[6];
         eta += step[7];
+        if tied {
+            for (j, &k) in LENGTH_RATE.iter().enumerate() {
+                lambda[j] = lambda[2] * (1.0 + eta).powi(k);
+            }
+        }
     }
     let cov = normal.try_inverse()?;
     let mut shape = a + a_lat * lat;

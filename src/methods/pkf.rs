@@ -41,14 +41,16 @@ pub struct PkfConfig {
     /// amplitudes) are identified; they are then carried as tuned oscillators (0 = not identified).
     pub sway_window_s: f64,
     /// The tilt walk's share on each axis follows the up direction in b0 as gravity turns with the
-    /// Earth (true: the 4 h yaw noise falls from 32.8″ to 20.5″ on `static`), or stays at the first
-    /// epoch's (false, the default: with the share following u(t) the noise-free 4 h run ends 59″
-    /// off where the limit allows 52.5 ± 4.2″, tests/long_run.rs; docs/long-runs.md).
+    /// Earth (true, the default: gravity turns by 44° in b0 in 4 h at 40°, and with the share held
+    /// at the first epoch's the 4 h yaw noise on `static` is 4× the floor), or stays at the first
+    /// epoch's (false; docs/long-runs.md).
     pub follow_up: bool,
-    /// The base is moored (it sways about a mean heading, it does not turn): the trend of the
-    /// computed heading then measures the vertical gyro bias, which the fusion takes as a row on
-    /// the apparent axis's latitude and rate (identification::moored; docs/long-runs.md). An
-    /// estimate inconsistent with the bias specification (a turning ship) is not used.
+    /// The base is moored (true, the default: it sways about a mean heading, it does not turn):
+    /// the trend of the computed heading then measures the vertical gyro bias, which the fusion
+    /// takes as a row on the apparent axis's latitude and rate, with the column lengths of an
+    /// apparent site (identification::moored, identification::fusion; docs/long-runs.md). An
+    /// estimate inconsistent with the bias specification (a turning ship) is not used, and the
+    /// answer is then the one of `moored = false`. Set false for a base that may turn slowly.
     pub moored: bool,
 }
 
@@ -60,8 +62,8 @@ impl Default for PkfConfig {
             interval_s: 1.0,
             sway: None,
             sway_window_s: 60.0,
-            follow_up: false,
-            moored: false,
+            follow_up: true,
+            moored: true,
         }
     }
 }
