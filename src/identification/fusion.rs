@@ -12,6 +12,9 @@
 //! (the shape of the up column). Their components across each column rotate it (the unobservable part
 //! that sets the limit of eq. 24); their components along it change its length. The heading and up
 //! columns therefore get a free length (λ2, λ3); only their directions are tied to the rotation.
+//! When a moored heading measures the vertical gyro bias ([`AxisRow`]) the lengths follow the
+//! apparent site instead (`LENGTH_RATE`): the data are exactly those of a site with another
+//! latitude, rate and gravity, and a free length would take up what the row says of the rate.
 //!
 //! A gyro bias also changes the apparent Earth rate: the computed b0 frame drifts at −ε, so gravity
 //! turns in it about ω_ie + ε, at a rate off by δω = ε·ω̂_ie, and the first column (∝ ω², as
