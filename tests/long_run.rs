@@ -56,11 +56,9 @@ fn yaw_limit(sc: &Scenario, t: f64) -> (f64, f64, f64) {
 /// 3600 s the default method's yaw is within 1.1·|ε_U|·t of the limit's bias (plus 5 % of it: the
 /// limit of eq. 24 is first order); at 4 h within 12 % of it, and pitch and roll within 3 %. The
 /// default (moored, the walk's share following u(t)) gives 54.1″ / 57.5″ at 1 h / 4 h against the
-/// limit's 52.5″, and 58.7″ / 57.0″ against 59.6″ with the z gyro bias negated: at 4 h the part of
-/// the apparent site that the heading's trend does not pin down (its σ holds the coupling of the
-/// unobservable east gyro bias, which grows with the window) is still partly its prior's
-/// (docs/long-runs.md). With the site's latitude and rate held the yaw was 146″ and 91.5″ at 4 h
-/// (docs/alignment.md §13).
+/// limit's 52.5″, and 58.7″ / 57.0″ against 59.6″ with the z gyro bias negated: the 4 h residual is
+/// first order in the bias and depends on the walk's share (its cause is open, docs/long-runs.md).
+/// With the site's latitude and rate held the yaw was 146″ and 91.5″ at 4 h (docs/alignment.md §13).
 #[test]
 fn bias_only_pkf_holds_over_four_hours() {
     let method = MethodConfig::by_name(sins_align::DEFAULT_METHOD).unwrap();
