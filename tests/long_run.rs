@@ -52,57 +52,69 @@ fn yaw_limit(sc: &Scenario, t: f64) -> (f64, f64, f64) {
     )
 }
 
-/// Biases only, on `sway`, the scenario's biases and the same with the z gyro bias negated: at
-/// 3600 s the default method's yaw is within 1.1·|ε_U|·t of the limit's bias (plus 5 % of it: the
-/// limit of eq. 24 is first order); at 4 h within 12 % of it, and pitch and roll within 3 %. The
-/// default (moored, the walk's share following u(t)) gives 54.1″ / 57.5″ at 1 h / 4 h against the
-/// limit's 52.5″, and 58.7″ / 57.0″ against 59.6″ with the z gyro bias negated: the 4 h residual is
-/// first order in the bias and depends on the walk's share (its cause is open, docs/long-runs.md).
-/// With the site's latitude and rate held the yaw was 146″ and 91.5″ at 4 h (docs/alignment.md §13).
+/// Biases only, on `sway`, the scenario's biases and the same with the z gyro bias negated, 4 h.
+/// The default (moored, the walk's share following u(t)) at 1 h is on the limit's bias within a
+/// fifth of ε·t/2 (ε = the 0.01 °/h specification: 3.6″), and at 4 h within 12 % of it: 57.5″
+/// against 52.5″ and 57.0″ against 59.6″ measured, a residual first order in the bias that depends
+/// on the walk's share and whose cause is open (docs/long-runs.md); issue 12's goal at 4 h is not
+/// met. The free fit with the share held (`moored = false, follow_up = false`, stop 20's default)
+/// at 1 h within 1.1·|ε_U|·t of it (plus 5 %: eq. 24 is first order) and at 4 h within 8 % (56.1″).
+/// Pitch and roll within 3 % throughout. With the site's latitude and rate held the yaw was 146″
+/// and 91.5″ at 4 h (docs/alignment.md §13).
 #[test]
 fn bias_only_pkf_holds_over_four_hours() {
-    let method = MethodConfig::by_name(sins_align::DEFAULT_METHOD).unwrap();
+    let default = MethodConfig::by_name(sins_align::DEFAULT_METHOD).unwrap();
+    let held = MethodConfig::Pkf(PkfConfig {
+        moored: false,
+        follow_up: false,
+        ..PkfConfig::default()
+    });
     for z_gyro in [1.0, -1.0] {
         let mut sc = scenario("sway", true);
         sc.duration_s = 4.0 * HOUR;
         sc.errors.gyro_bias_dph[2] *= z_gyro;
+        let ctx = context(&sc);
         let times = [HOUR, 4.0 * HOUR];
-        let e = evaluate_run(&sc, 1, &[method], &context(&sc), &times).unwrap();
+        let e = evaluate_run(&sc, 1, &[default, held], &ctx, &times).unwrap();
         for (k, &t) in times.iter().enumerate() {
-            let err = e[0][k].unwrap() / ARCSEC;
             let (bias, drift, _) = yaw_limit(&sc, t);
-            let allowed = if t > HOUR {
-                0.12 * bias.abs()
-            } else {
-                1.1 * drift + 0.05 * bias.abs()
-            };
-            println!(
-                "z gyro ×{z_gyro}: yaw {:.2}″ at {t} s, limit {bias:.2}″",
-                err[2]
-            );
-            assert!(
-                (err[2] - bias).abs() < allowed,
-                "z gyro ×{z_gyro}: yaw {:.1}″ at {t} s, limit {bias:.1}″ (± {allowed:.1}″)",
-                err[2]
-            );
-            let earth = Earth::new(sc.latitude_deg.to_radians(), sc.height_m);
-            let sim = Simulator::new(&sc, 1).unwrap();
-            let lim = limit(
-                &earth,
-                &sc.errors.to_si(),
-                &sim.truth(0.0),
-                &sim.truth(t),
-                t,
-            )
-            .bias
-                / ARCSEC;
-            for a in 0..2 {
-                assert!(
-                    (err[a] - lim[a]).abs() < 0.03 * lim[a].abs(),
-                    "z gyro ×{z_gyro}, angle {a} at {t} s: {:.2}″ against the limit {:.2}″",
-                    err[a],
-                    lim[a]
+            let spec_half = ctx.biases.gyro * t / 2.0 / ARCSEC;
+            for (m, name) in [(0, "default"), (1, "free, share held")] {
+                let err = e[m][k].unwrap() / ARCSEC;
+                let allowed = match (m, t > HOUR) {
+                    (0, false) => 0.2 * spec_half,
+                    (0, true) => 0.12 * bias.abs(),
+                    (_, false) => 1.1 * drift + 0.05 * bias.abs(),
+                    (_, true) => 0.08 * bias.abs(),
+                };
+                println!(
+                    "{name}, z gyro ×{z_gyro}: yaw {:.2}″ at {t} s, limit {bias:.2}″",
+                    err[2]
                 );
+                assert!(
+                    (err[2] - bias).abs() < allowed,
+                    "{name}, z gyro ×{z_gyro}: yaw {:.1}″ at {t} s, limit {bias:.1}″ (± {allowed:.1}″)",
+                    err[2]
+                );
+                let earth = Earth::new(sc.latitude_deg.to_radians(), sc.height_m);
+                let sim = Simulator::new(&sc, 1).unwrap();
+                let lim = limit(
+                    &earth,
+                    &sc.errors.to_si(),
+                    &sim.truth(0.0),
+                    &sim.truth(t),
+                    t,
+                )
+                .bias
+                    / ARCSEC;
+                for a in 0..2 {
+                    assert!(
+                        (err[a] - lim[a]).abs() < 0.03 * lim[a].abs(),
+                        "{name}, z gyro ×{z_gyro}, angle {a} at {t} s: {:.2}″ against the limit {:.2}″",
+                        err[a],
+                        lim[a]
+                    );
+                }
             }
         }
     }
@@ -475,6 +487,8 @@ fn moored_pkf_measures_the_vertical_gyro_bias() {
                     off(&moored)
                 );
                 assert!(moored.error[2].abs() < 3.0 * moored.sigma[2]);
+                // The row was used (a refused one gives the free fit's answer to the bit).
+                assert_ne!(plain.error, moored.error, "{name} {along:?} {t} s");
             }
         }
     }
@@ -511,7 +525,7 @@ fn moored_pkf_on_a_turning_ship_is_not_confidently_wrong() {
                     moored.error[2] / ARCSEC,
                     moored.sigma[2] / ARCSEC
                 );
-                if rate_dph > 0.1 {
+                if rate_dph >= 0.03 {
                     assert_eq!(plain.error, moored.error, "{rate_dph} °/h at {t} s");
                 } else {
                     // The largest rate the gate lets through, 3σ of the bias specification, taken

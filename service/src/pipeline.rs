@@ -607,6 +607,11 @@ impl<K: Sink> Batched<K> {
             for msg in mechanised {
                 self.stages.onward(msg, &mut self.sink, &self.load)?;
             }
+            if !self.costs.pays() {
+                // A trial that could not be spread: the next one after the gap, as after a loss
+                // (else a backlog of one epoch per batch would be collected for ever).
+                self.costs.postpone(Instant::now());
+            }
             return Ok(());
         };
         let identified = workers
@@ -844,7 +849,7 @@ struct FanOutCosts {
     next_trial: Instant,
     /// The gap after the next losing trial.
     gap: Duration,
-    /// Messages in a trial batch (at least 1).
+    /// Messages in a trial batch (at least 2: a batch of one has nothing to spread).
     trial_batch: usize,
 }
 
@@ -859,7 +864,7 @@ impl FanOutCosts {
             timing: false,
             next_trial: now + MIN_TRIAL_GAP,
             gap: MIN_TRIAL_GAP,
-            trial_batch: trial_batch.max(1),
+            trial_batch: trial_batch.max(2),
         }
     }
 }
@@ -909,6 +914,12 @@ impl FanOutCosts {
             self.next_trial = now + self.gap;
             self.gap = (self.gap * 2).min(MAX_TRIAL_GAP);
         }
+    }
+
+    /// A collected trial batch could not be spread (fewer than two epochs, or no workers): the
+    /// next trial waits for the current gap from `now`, which a measured loss would also impose.
+    fn postpone(&mut self, now: Instant) {
+        self.next_trial = now + self.gap;
     }
 
     /// Whether the last spread batch took less per message than going straight on.
@@ -1556,6 +1567,22 @@ mod tests {
             matches!(b.workers, Workers::Running(_)),
             "the workers were not started for the trial"
         );
+    }
+
+    #[test]
+    fn a_trial_that_could_not_be_spread_waits_for_the_gap() {
+        let t0 = Instant::now();
+        // A queue capacity of one still makes trials of two (a batch of one spreads nothing).
+        let mut costs = FanOutCosts::new(t0, 1);
+        assert_eq!(costs.trial_batch, 2);
+        costs.straight(Duration::from_micros(1));
+        let later = t0 + MIN_TRIAL_GAP;
+        assert!(!costs.collect(1, || later), "one message is no backlog");
+        assert!(costs.collect(2, || later));
+        costs.postpone(later);
+        let gap_end = later + MIN_TRIAL_GAP;
+        assert!(!costs.collect(2, || gap_end - Duration::from_micros(1)));
+        assert!(costs.collect(2, || gap_end));
     }
 
     #[test]

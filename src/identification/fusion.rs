@@ -21,8 +21,8 @@
 //! 1 − cos x − x²/2 in position or sin x − x in velocity, times g cL/ω^d) changes its length by
 //! 2δω/ω; a vertical accelerometer bias scales every column by ∇_U/g. The first column's length λ1
 //! is therefore estimated too, with the prior the sensor's bias specification gives it
-//! ([`first_length_sigma`]). That column is worth well under 1″ at 600 s, where the prior holds its
-//! length; after an hour the data determine the length to about 1e-3, and a length held at 1 was
+//! ([`first_length_sigma`]), unless the lengths follow the apparent site (with the row, above).
+//! That column is worth well under 1″ at 600 s, where the prior holds its length; after an hour the data determine the length to about 1e-3, and a length held at 1 was
 //! matched by turning the heading instead (−0.08″/s of yaw after 600 s, docs/alignment.md §13).
 //!
 //! The same drift tilts the apparent Earth-rate axis: gravity turns about ω_ie + ε, whose direction is
@@ -107,7 +107,9 @@ const UNKNOWNS: usize = 8;
 /// three axes' first three parameters, and η·λ_j·C·A_η e_j their rate columns (`a_rate`, when the
 /// model has them and `prior.rate` > 0), in their covariance metric (A_L = ∂A/∂L, `a_lat`), with
 /// λ1 = 1 and δL = 0 a priori within `prior` (a zero σ holds its parameter; η's prior is already in
-/// the axes' rate columns), and `row` as one more measurement of δL and η when given. Returns the rotation, the 3×3 covariance of the rotation error δ (rad², a
+/// the axes' rate columns), and `row` as one more measurement of δL and η when given. With a row and
+/// the rate columns, λ1 and λ2 are not fitted but follow λ3 and η as on an apparent site
+/// (`LENGTH_RATE`; λ1's prior is then not used). Returns the rotation, the 3×3 covariance of the rotation error δ (rad², a
 /// small rotation in i0: C = Ĉ·(I + δ×)) and the fitted shape (A + δL·A_L with its first column at
 /// the fitted length λ1), or `None` if a matrix is singular.
 pub fn fuse(
@@ -135,8 +137,9 @@ pub fn fuse(
     let mut lambda = [1.0, 1.0, 1.0];
     let mut lat = 0.0;
     let mut eta = 0.0;
-    // With the vertical gyro bias measured, the lengths follow the apparent site (see `LENGTH_RATE`).
-    let tied = row.is_some();
+    // With the vertical gyro bias measured (and the rate fitted), the lengths follow the apparent
+    // site (see `LENGTH_RATE`); with η held a tie would make them follow η's error.
+    let tied = row.is_some() && a_rate.is_some();
     let mut normal = SMatrix::<f64, UNKNOWNS, UNKNOWNS>::zeros();
     for _ in 0..ITERATIONS {
         normal = SMatrix::zeros();

@@ -42,7 +42,7 @@ pub struct PkfConfig {
     pub sway_window_s: f64,
     /// The tilt walk's share on each axis follows the up direction in b0 as gravity turns with the
     /// Earth (true, the default: gravity turns by 44° in b0 in 4 h at 40°, and with the share held
-    /// at the first epoch's the 4 h yaw noise on `static` is 4× the floor), or stays at the first
+    /// at the first epoch's the 4 h yaw std on `static` is 77.6″ against 17.5″), or stays at the first
     /// epoch's (false; docs/long-runs.md).
     pub follow_up: bool,
     /// The base is moored (true, the default: it sways about a mean heading, it does not turn):
