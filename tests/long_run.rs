@@ -120,8 +120,10 @@ fn bias_only_pkf_holds_over_four_hours() {
     }
 }
 
-/// With noise, over 4 seeds on `sway`: the RMS of `pkf`'s yaw at 1800 s and 3600 s lies between the
-/// limit_rms and 1.2·sqrt((|bias| + |ε_U|·t)² + floor²): it does not degrade after 600 s.
+/// With noise, over 4 seeds on `sway`: the RMS of the default's yaw at 1800 s and 3600 s lies
+/// between limit_rms and 1.25·limit_rms (measured 63.8″ and 59.9″ against 57.5″ and 55.1″): it does
+/// not degrade after 600 s. (The free fit, which carries up to ε_U·t/2 beyond the limit, was held to
+/// 1.2·sqrt((|bias| + |ε_U|·t)² + floor²).)
 #[test]
 fn noisy_pkf_follows_its_limit_over_an_hour() {
     let sc = scenario("sway", false);
@@ -132,8 +134,9 @@ fn noisy_pkf_follows_its_limit_over_an_hour() {
         .collect();
     for (k, &t) in times.iter().enumerate() {
         let rms = Stats::of(runs.iter().map(|r| r[0][k].unwrap()[2] / ARCSEC)).rms;
-        let (bias, drift, floor) = yaw_limit(&sc, t);
-        let (low, high) = (bias.hypot(floor), 1.2 * (bias.abs() + drift).hypot(floor));
+        let (bias, _, floor) = yaw_limit(&sc, t);
+        let (low, high) = (bias.hypot(floor), 1.25 * bias.hypot(floor));
+        println!("{t} s: yaw RMS {rms:.1}″, limit_rms {low:.1}″, bound {high:.1}″");
         assert!(
             (low..high).contains(&rms),
             "{t} s: yaw RMS {rms:.1}″, limit_rms {low:.1}″, bound {high:.1}″"
