@@ -710,20 +710,39 @@ impl Workers {
 
 /// The two workers that identify axes 1 and 2 of a batch.
 struct AxisWorkers {
-    jobs: [Sender<AxisJob>; 2],
-    done: [Receiver<AxisDone>; 2],
+    jobs: Vec<Sender<AxisJob>>,
+    done: Vec<Receiver<AxisDone>>,
+    /// Joined when this is dropped, after both channels closed.
+    threads: Vec<thread::JoinHandle<()>>,
+}
+
+impl Drop for AxisWorkers {
+    /// Closes the channels (a worker waiting for a job or to hand one back then ends) and joins
+    /// the workers, so none outlives the pipeline; a worker that panicked is logged.
+    fn drop(&mut self) {
+        self.jobs.clear();
+        self.done.clear();
+        for (axis, worker) in (1..).zip(self.threads.drain(..)) {
+            if worker.join().is_err() {
+                warn!("the worker of axis {axis} panicked");
+            }
+        }
+    }
 }
 
 impl AxisWorkers {
-    /// Starts the workers (`alignd-axis1`, `alignd-axis2`); each ends when this is dropped
-    /// (its job channel closes).
+    /// Starts the workers (`alignd-axis1`, `alignd-axis2`); each ends, and is joined, when this
+    /// is dropped (its channels close).
     fn spawn() -> anyhow::Result<AxisWorkers> {
-        let mut jobs = Vec::with_capacity(2);
-        let mut done = Vec::with_capacity(2);
+        let mut workers = AxisWorkers {
+            jobs: Vec::with_capacity(2),
+            done: Vec::with_capacity(2),
+            threads: Vec::with_capacity(2),
+        };
         for axis in 1..=2 {
             let (job_tx, job_rx) = bounded::<AxisJob>(1);
             let (done_tx, done_rx) = bounded::<AxisDone>(1);
-            thread::Builder::new()
+            let worker = thread::Builder::new()
                 .name(format!("alignd-axis{axis}"))
                 .spawn(move || {
                     for (mut stage, epochs) in job_rx {
@@ -734,13 +753,11 @@ impl AxisWorkers {
                     }
                 })
                 .map_err(|e| anyhow::anyhow!("cannot start an axis worker: {e}"))?;
-            jobs.push(job_tx);
-            done.push(done_rx);
+            workers.jobs.push(job_tx);
+            workers.done.push(done_rx);
+            workers.threads.push(worker);
         }
-        let (Ok(jobs), Ok(done)) = (jobs.try_into(), done.try_into()) else {
-            unreachable!("two workers were started")
-        };
-        Ok(AxisWorkers { jobs, done })
+        Ok(workers)
     }
 
     /// One batch through `axes`, in order, axes 1 and 2 on the workers; the samples between
