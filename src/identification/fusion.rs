@@ -99,6 +99,10 @@ pub struct AxisRow {
 /// resolve it after hours, and free lengths keep the heading from following η's error.
 const LENGTH_RATE: [i32; 2] = [2, 1];
 
+/// What [`fuse`] returns: the rotation C_{i0}^{b0}, the covariance of its error δ, the fitted shape,
+/// and whether the lengths were tied.
+pub type FusionFit = (Matrix3<f64>, Matrix3<f64>, Matrix3<f64>, bool);
+
 /// Unknowns of the fit: the rotation δ (3), the column lengths λ1..λ3, the latitude offset δL and the
 /// rate offset η.
 const UNKNOWNS: usize = 8;
@@ -109,9 +113,10 @@ const UNKNOWNS: usize = 8;
 /// λ1 = 1 and δL = 0 a priori within `prior` (a zero σ holds its parameter; η's prior is already in
 /// the axes' rate columns), and `row` as one more measurement of δL and η when given. With a row and
 /// the rate columns, λ1 and λ2 are not fitted but follow λ3 and η as on an apparent site
-/// (`LENGTH_RATE`; λ1's prior is then not used). Returns the rotation, the 3×3 covariance of the rotation error δ (rad², a
-/// small rotation in i0: C = Ĉ·(I + δ×)) and the fitted shape (A + δL·A_L with its first column at
-/// the fitted length λ1), or `None` if a matrix is singular.
+/// (`LENGTH_RATE`; λ1's prior is then not used), and the last value returned is true. Returns the rotation, the 3×3 covariance of the rotation error δ (rad², a
+/// small rotation in i0: C = Ĉ·(I + δ×)), the fitted shape (A + δL·A_L with its first column at
+/// the fitted length λ1 and, when the lengths are tied, its second at λ2/λ3 = 1 + η) and whether they
+/// were tied, or `None` if a matrix is singular.
 pub fn fuse(
     axes: &[AxisSnapshot; 3],
     a: &Matrix3<f64>,
@@ -120,7 +125,7 @@ pub fn fuse(
     c_i0_to_b0: &Matrix3<f64>,
     prior: ShapePrior,
     row: Option<&AxisRow>,
-) -> Option<(Matrix3<f64>, Matrix3<f64>, Matrix3<f64>)> {
+) -> Option<FusionFit> {
     let a_rate = a_rate.filter(|_| prior.rate > 0.0);
     // The axes' parameters the fit uses: the three rotation columns, then the two rate columns.
     let used: &[usize] = if a_rate.is_some() {
@@ -246,5 +251,8 @@ pub fn fuse(
     let cov = normal.try_inverse()?;
     let mut shape = a + a_lat * lat;
     shape.column_mut(0).scale_mut(lambda[0]);
-    Some((c, cov.fixed_view::<3, 3>(0, 0).into_owned(), shape))
+    if tied {
+        shape.column_mut(1).scale_mut(lambda[1] / lambda[2]);
+    }
+    Some((c, cov.fixed_view::<3, 3>(0, 0).into_owned(), shape, tied))
 }

@@ -43,9 +43,12 @@ pub struct Fused {
     /// Covariance of its error δ (rad², a small rotation in i0).
     pub cov: Matrix3<f64>,
     /// The fitted i0 coefficient vectors: A + δL·∂A/∂L (the basis's A at the apparent latitude) with
-    /// the first column at its fitted length λ1 and the other two at 1 (their lengths are refitted
-    /// where the axes' residual is judged).
+    /// the first column at its fitted length λ1 and the other two at 1, or with the lengths tied the
+    /// second at λ2/λ3 (the free lengths, λ2 and λ3 or λ3 alone, are refitted where the axes'
+    /// residual is judged).
     pub coefficients: Matrix3<f64>,
+    /// Whether the lengths followed the apparent site (a moored row was used): λ3 alone is free.
+    pub lengths_tied: bool,
 }
 
 /// Fuses the snapshots, starting from the TRIAD solution at `t`; `None` for the truncated power basis or
@@ -70,7 +73,7 @@ pub fn fuse_axes(
     let start = triad(&p1.r, &p2.r, &obs(&p1.w), &obs(&p2.w))?;
     let a_lat = model.latitude_coefficients(earth)?;
     let a_rate = model.rate_coefficients(earth);
-    let (c_i0_to_b0, cov, coefficients) = fusion::fuse(
+    let (c_i0_to_b0, cov, coefficients, lengths_tied) = fusion::fuse(
         axes,
         &a,
         &a_lat,
@@ -83,6 +86,7 @@ pub fn fuse_axes(
         c_i0_to_b0,
         cov,
         coefficients,
+        lengths_tied,
     })
 }
 

@@ -277,12 +277,14 @@ pub fn scaled_by_fit(
 /// few degrees of freedom ([`t_variance_factor`]): the weighted residual χ² of the three axes'
 /// Earth-rotation parameters against the fused rotation of the basis's i0 vectors (the heading and
 /// up columns' free lengths refitted, linear given the rotation), over ν − 2 with ν = 4 degrees of
-/// freedom (9 values, 3 + 2 fitted). Its covariance is that of a least-squares fit, which scales
+/// freedom (9 values, 3 + 2 fitted), or ν = 5 with the lengths tied (one length for both columns,
+/// their ratio the fit's). Its covariance is that of a least-squares fit, which scales
 /// with this factor when the axes disagree with one rotation more than their covariances allow.
 /// `None` when a covariance is singular (the fusion would have failed too).
 pub fn fusion_variance_factor(axes: &[AxisSnapshot; 3], fused: &Fused) -> Option<f64> {
-    /// Degrees of freedom: 3 parameters per axis, less the rotation and the two free lengths.
-    const DOF: f64 = 4.0;
+    // Degrees of freedom: 3 parameters per axis, less the rotation and the free lengths.
+    let free = if fused.lengths_tied { 1 } else { 2 };
+    let dof = (9 - 3 - free) as f64;
     let a = fused.coefficients;
     let mut normal = Matrix2::zeros();
     let mut rhs = Vector2::zeros();
@@ -290,13 +292,22 @@ pub fn fusion_variance_factor(axes: &[AxisSnapshot; 3], fused: &Fused) -> Option
     for (i, s) in axes.iter().enumerate() {
         let w = Matrix3::from_fn(|r, k| s.p[r][k] * s.noise_var).try_inverse()?;
         let row: Vector3<f64> = fused.c_i0_to_b0.row(i).transpose();
-        // Axis i's model: x_ij = λ_j (C a_j)_i with λ_0 = 1 and λ_1, λ_2 free.
+        // Axis i's model: x_ij = λ_j (C a_j)_i with λ_0 = 1 and λ_1, λ_2 free, or with the lengths
+        // tied one λ for both (the second free length then held at 0).
         let g = Vector3::from_fn(|j, _| row.dot(&a.column(j)));
         let x = Vector3::new(s.x[0] - g[0], s.x[1], s.x[2]);
-        let m = Matrix3x2::new(0.0, 0.0, g[1], 0.0, 0.0, g[2]);
+        let m = if fused.lengths_tied {
+            Matrix3x2::new(0.0, 0.0, g[1], 0.0, g[2], 0.0)
+        } else {
+            Matrix3x2::new(0.0, 0.0, g[1], 0.0, 0.0, g[2])
+        };
         normal += m.transpose() * w * m;
         rhs += m.transpose() * w * x;
         parts.push((w, x, m));
+    }
+    if fused.lengths_tied {
+        // The second free length is not in the model: hold it at 0.
+        normal[(1, 1)] = 1.0;
     }
     let lengths = normal.try_inverse()? * rhs;
     let chi2: f64 = parts
@@ -306,7 +317,7 @@ pub fn fusion_variance_factor(axes: &[AxisSnapshot; 3], fused: &Fused) -> Option
             (r.transpose() * w * r)[0]
         })
         .sum();
-    Some(t_variance_factor(chi2, DOF))
+    Some(t_variance_factor(chi2, dof))
 }
 
 /// The variance factor χ²/(ν − 2) of a χ² of ν > 2 degrees of freedom: an error scaled by a σ
