@@ -185,20 +185,23 @@ impl Solver for Identified {
                     c.first,
                     row.as_ref(),
                 );
-                if let (Some(drift), Some(f)) = (self.drift.as_mut(), self.fused.as_ref()) {
-                    let first = self.basis.first_pair(&self.earth, epoch.t, c.first);
-                    self.answered =
-                        reconstruct(&self.basis, &self.earth, axes, epoch.t, &first, Some(f))
-                            .map(|(c_b0_to_i0, _)| c_b0_to_i0.transpose());
-                    if let Some(c_i0_to_b0) = &self.answered {
-                        drift.offer_reference(epoch.t, c_i0_to_b0, &f.cov);
-                    }
-                }
                 if c.disturbance.is_some() {
                     self.fusion_factor = self
                         .fused
                         .as_ref()
                         .and_then(|f| fusion_variance_factor(axes, f));
+                }
+                if self.drift.is_some() {
+                    // The answer's C_{b0}^{i0} is the heading's reference: solved now, and held
+                    // for the estimates until the next update.
+                    let solved = self.solve_at(axes, epoch.t);
+                    self.answered = solved.map(|(c_b0_to_i0, _)| c_b0_to_i0.transpose());
+                    self.solved = OnceCell::from(solved);
+                    if let (Some(drift), Some(f), Some(c_i0_to_b0)) =
+                        (self.drift.as_mut(), self.fused.as_ref(), &self.answered)
+                    {
+                        drift.offer_reference(epoch.t, c_i0_to_b0, &f.cov);
+                    }
                 }
             }
         }
