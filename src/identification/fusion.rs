@@ -22,8 +22,8 @@
 //! 2δω/ω; a vertical accelerometer bias scales every column by ∇_U/g. The first column's length λ1
 //! is therefore estimated too, with the prior the sensor's bias specification gives it
 //! ([`first_length_sigma`]), unless the lengths follow the apparent site (with the row, above).
-//! That column is worth well under 1″ at 600 s, where the prior holds its length; after an hour the data determine the length to about 1e-3, and a length held at 1 was
-//! matched by turning the heading instead (−0.08″/s of yaw after 600 s, docs/alignment.md §13).
+//! That column is worth well under 1″ at 600 s, where the prior holds its length; after an hour
+//! the data determine the length to about 1e-3, and a length held at 1 was matched by turning the heading instead (−0.08″/s of yaw after 600 s, docs/alignment.md §13).
 //!
 //! The same drift tilts the apparent Earth-rate axis: gravity turns about ω_ie + ε, whose direction is
 //! off the polar axis by ε_⊥/ω_ie, and in the meridian plane that is a change of the angle between
@@ -35,6 +35,7 @@
 //! fitted axis (`identification::reconstruct`), which does not move when the rate is off.
 
 use super::filter::AxisSnapshot;
+use super::Fused;
 use crate::earth::OMEGA_IE;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x2, Rotation3, SMatrix, SVector, Vector3};
 
@@ -99,10 +100,6 @@ pub struct AxisRow {
 /// resolve it after hours, and free lengths keep the heading from following η's error.
 const LENGTH_RATE: [i32; 2] = [2, 1];
 
-/// What [`fuse`] returns: the rotation C_{i0}^{b0}, the covariance of its error δ, the fitted shape,
-/// and whether the lengths were tied.
-pub type FusionFit = (Matrix3<f64>, Matrix3<f64>, Matrix3<f64>, bool);
-
 /// Unknowns of the fit: the rotation δ (3), the column lengths λ1..λ3, the latitude offset δL and the
 /// rate offset η.
 const UNKNOWNS: usize = 8;
@@ -113,10 +110,10 @@ const UNKNOWNS: usize = 8;
 /// λ1 = 1 and δL = 0 a priori within `prior` (a zero σ holds its parameter; η's prior is already in
 /// the axes' rate columns), and `row` as one more measurement of δL and η when given. With a row and
 /// the rate columns, λ1 and λ2 are not fitted but follow λ3 and η as on an apparent site
-/// (`LENGTH_RATE`; λ1's prior is then not used), and the last value returned is true. Returns the rotation, the 3×3 covariance of the rotation error δ (rad², a
-/// small rotation in i0: C = Ĉ·(I + δ×)), the fitted shape (A + δL·A_L with its first column at
-/// the fitted length λ1 and, when the lengths are tied, its second at λ2/λ3 = 1 + η) and whether they
-/// were tied, or `None` if a matrix is singular.
+/// (`LENGTH_RATE`; λ1's prior is then not used). Returns the rotation, the 3×3 covariance of the
+/// rotation error δ (rad², a small rotation in i0: C = Ĉ·(I + δ×)), the fitted shape (A + δL·A_L
+/// with its first column at the fitted length λ1 and, when the lengths are tied, its second at
+/// λ2/λ3 = 1 + η) and whether they were tied, as [`Fused`], or `None` if a matrix is singular.
 pub fn fuse(
     axes: &[AxisSnapshot; 3],
     a: &Matrix3<f64>,
@@ -125,7 +122,7 @@ pub fn fuse(
     c_i0_to_b0: &Matrix3<f64>,
     prior: ShapePrior,
     row: Option<&AxisRow>,
-) -> Option<FusionFit> {
+) -> Option<Fused> {
     let a_rate = a_rate.filter(|_| prior.rate > 0.0);
     // The axes' parameters the fit uses: the three rotation columns, then the two rate columns.
     let used: &[usize] = if a_rate.is_some() {
@@ -254,5 +251,10 @@ pub fn fuse(
     if tied {
         shape.column_mut(1).scale_mut(lambda[1] / lambda[2]);
     }
-    Some((c, cov.fixed_view::<3, 3>(0, 0).into_owned(), shape, tied))
+    Some(Fused {
+        c_i0_to_b0: c,
+        cov: cov.fixed_view::<3, 3>(0, 0).into_owned(),
+        coefficients: shape,
+        lengths_tied: tied,
+    })
 }

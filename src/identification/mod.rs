@@ -73,7 +73,7 @@ pub fn fuse_axes(
     let start = triad(&p1.r, &p2.r, &obs(&p1.w), &obs(&p2.w))?;
     let a_lat = model.latitude_coefficients(earth)?;
     let a_rate = model.rate_coefficients(earth);
-    let (c_i0_to_b0, cov, coefficients, lengths_tied) = fusion::fuse(
+    fusion::fuse(
         axes,
         &a,
         &a_lat,
@@ -81,13 +81,7 @@ pub fn fuse_axes(
         &start.transpose(),
         model.shape_prior()?,
         row,
-    )?;
-    Some(Fused {
-        c_i0_to_b0,
-        cov,
-        coefficients,
-        lengths_tied,
-    })
+    )
 }
 
 /// C_{b0}^{i0} from three axis snapshots, with 1σ uncertainties [pitch-like, roll-like, yaw-like] (rad).

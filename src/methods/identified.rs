@@ -71,8 +71,6 @@ pub struct Identified {
     /// The vertical gyro bias from the heading's trend, on a moored base (the fusion's
     /// `ShapePrior::moored`).
     drift: Option<HeadingDrift>,
-    /// C_{i0}^{b0} of the answer at the latest measurement update, when `drift` is kept.
-    answered: Option<Matrix3<f64>>,
 }
 
 impl Identified {
@@ -93,7 +91,6 @@ impl Identified {
         };
         Identified {
             drift,
-            answered: None,
             basis: config.model.basis(),
             config,
             earth,
@@ -161,15 +158,19 @@ impl Solver for Identified {
             drift.sample(epoch);
         }
         if let Some(axes) = axes {
+            // The answer's C_{b0}^{i0} at the previous update (held there when `drift` is kept).
+            let answered = std::mem::take(&mut self.solved)
+                .into_inner()
+                .flatten()
+                .map(|(c_b0_to_i0, _)| c_b0_to_i0.transpose());
             self.axes = Some(*axes);
             self.update_t = epoch.t;
-            self.solved = OnceCell::new();
             self.innovations = fit_factor(axes);
             if self.config.fused {
                 // The vertical bias with the heading at the latest answer's C_{i0}^{b0} (one update
                 // old): the fused rotation's own level is not the answer's (that is the first
                 // vector's), and a tilt turns the heading's trend at ω_ie cos L times it.
-                let row = match (self.drift.as_mut(), self.answered.as_ref()) {
+                let row = match (self.drift.as_mut(), answered.as_ref()) {
                     (Some(drift), Some(c_i0_to_b0)) => drift
                         .estimate(c_i0_to_b0)
                         .filter(|b| b.consistent)
@@ -195,12 +196,11 @@ impl Solver for Identified {
                     // The answer's C_{b0}^{i0} is the heading's reference: solved now, and held
                     // for the estimates until the next update.
                     let solved = self.solve_at(axes, epoch.t);
-                    self.answered = solved.map(|(c_b0_to_i0, _)| c_b0_to_i0.transpose());
                     self.solved = OnceCell::from(solved);
-                    if let (Some(drift), Some(f), Some(c_i0_to_b0)) =
-                        (self.drift.as_mut(), self.fused.as_ref(), &self.answered)
+                    if let (Some(drift), Some(f), Some((c_b0_to_i0, _))) =
+                        (self.drift.as_mut(), self.fused.as_ref(), solved)
                     {
-                        drift.offer_reference(epoch.t, c_i0_to_b0, &f.cov);
+                        drift.offer_reference(epoch.t, &c_b0_to_i0.transpose(), &f.cov);
                     }
                 }
             }
