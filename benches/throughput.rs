@@ -168,9 +168,9 @@ fn one_thread(
 }
 
 /// The daemon's pipeline with `parallel_axes` (capacity 1024), fed from memory in one
-/// wake-up: what `alignd --parallel-axes` does with a backlog before a batch is tried (a run
-/// is shorter than the first trial's 1 s), so every message goes straight on and the workers
-/// are not started. Returns the estimate answered to the last sample.
+/// wake-up: what `alignd --parallel-axes` does with a backlog before a batch is tried (a
+/// batch is only collected after a wake-up ends, and this one never does), so every message
+/// goes straight on and the workers are not started. Returns the estimate answered to the last sample.
 fn parallel_pipeline(
     options: &AlignmentConfig,
     samples: &[ImuSample],
@@ -454,10 +454,13 @@ fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::V
             let _ = s.join();
         }
         result?;
-        let paired: Vec<(f64, f64)> = seconds[0]
+        // The replays alternate, so each pair ran in the same phase of a shared host: the median
+        // of the pairs' ratios is less exposed to a slow phase than the ratio of the medians
+        // (taken before `median` sorts the runs).
+        let mut pairs: Vec<f64> = seconds[0]
             .iter()
-            .copied()
-            .zip(seconds[1].iter().copied())
+            .zip(&seconds[1])
+            .map(|(d, p)| d / p)
             .collect();
         let mut cpu_pairs: Vec<f64> = cpu[1].iter().zip(&cpu[0]).map(|(p, d)| p / d).collect();
         let by_mode: Vec<_> = modes
@@ -477,9 +480,6 @@ fn alignd_replay(bin_dir: &Path, repeats: usize) -> anyhow::Result<serde_json::V
                        "cpu_s": c, "cpu_median_s": cpu_median})
             })
             .collect();
-        // The replays alternate, so each pair ran in the same phase of a shared host: the median
-        // of the pairs' ratios is less exposed to a slow phase than the ratio of the medians.
-        let mut pairs: Vec<f64> = paired.iter().map(|(d, p)| d / p).collect();
         let paired_ratio = median(&mut pairs);
         let ratio = median(&mut seconds[0]) / median(&mut seconds[1]);
         let cpu_ratio = median(&mut cpu_pairs);

@@ -36,7 +36,7 @@
 //!   lock-free bounded crossbeam channels (a waiting thread spins briefly before it parks).
 //!   One hand-off per batch, not per sample. The workers are started when the first batch is
 //!   collected: a paced stream (one message per wake-up) never collects one, never starts
-//!   them and runs exactly as the default.
+//!   them and runs the default's code.
 //!
 //! Three kinds of message flow through every stage, in order ([`Msg`]): one per accepted IMU
 //! sample (so every accepted sample gets exactly one attitude answer), restart markers (each
