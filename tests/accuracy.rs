@@ -46,8 +46,14 @@ fn error_free_direct_methods_are_near_exact() {
         let sc = Scenario::by_name(name).unwrap().error_free();
         for domain in [Domain::Velocity, Domain::Position] {
             let methods = [
-                MethodConfig::Trad(TradConfig { domain }),
-                MethodConfig::Oba(ObaConfig { domain }),
+                MethodConfig::Trad(TradConfig {
+                    domain,
+                    ..TradConfig::default()
+                }),
+                MethodConfig::Oba(ObaConfig {
+                    domain,
+                    ..ObaConfig::default()
+                }),
             ];
             let e = evaluate_run(&sc, 1, &methods, &context(&sc), &[600.0]).unwrap();
             for (m, method) in ["trad", "oba"].iter().enumerate() {

@@ -152,7 +152,7 @@ fn decimated_trad_equals_full_history() {
     let ctx = context(&sc);
     let sim = Simulator::new(&sc, 1).unwrap();
     let mut mech = Mechanisation::new(ctx.subsamples).unwrap();
-    let mut solver = Traditional::new(ctx.earth, Domain::Velocity, ctx.start_s, ctx.noise);
+    let mut solver = Traditional::new(&ctx, Domain::Velocity);
     let mut full: Vec<(f64, nalgebra::Vector3<f64>)> = Vec::new();
     let mut checks = vec![600.0, 1800.0, HOUR];
     let mut most_kept = 0;
@@ -246,7 +246,8 @@ fn random_biases_land_on_the_limit_after_an_hour() {
 /// bias), one hour. A vertical bias ε_U turns the computed b0 frame about the vertical, which over
 /// the window looks like a heading change: only its commutator with the Earth's rotation (the t⁴ term
 /// of gravity's path) tells them apart. A method holding the site's Earth-rate axis matches gravity's
-/// path at mid-window and carries ε_U·(t − t/2) into the heading at t: `trad` within 5 % of ε_U·t/2.
+/// path at mid-window and carries ε_U·(t − t/2) into the heading at t: `trad` (`moored = false`)
+/// within 5 % of ε_U·t/2 (moored, the default, it is removed: the test after the next).
 /// `pkf` with `moored = false` fits the apparent axis from gravity's path alone, and by 1 h the data
 /// have resolved part of it: its yaw lies between 0 and ε_U·t/2 (docs/alignment.md §13, "What is
 /// left"; moored `pkf`, the default, reads ε_U from the heading's trend: the tests below). A north bias of the same size changes the
@@ -255,10 +256,7 @@ fn random_biases_land_on_the_limit_after_an_hour() {
 fn vertical_gyro_bias_turns_the_heading_by_half_its_drift() {
     let base = scenario("static", true);
     let c_b_n = euler_to_dcm(&Simulator::new(&base, 1).unwrap().truth(0.0));
-    let methods = [
-        MethodConfig::by_name("trad").unwrap().with_tn(HOUR),
-        free_pkf(HOUR),
-    ];
+    let methods = [free(MethodConfig::by_name("trad").unwrap()), free_pkf(HOUR)];
     let times = [1800.0, HOUR];
     let eps = 0.01;
     for (axis, name) in [(2, "up"), (1, "north")] {
@@ -424,6 +422,18 @@ fn arw_only_pkf_heading_follows_the_shared_walk_model() {
     );
 }
 
+/// One hour of `name` with biases only: one gyro bias `along` the navigation axes (°/h, through the
+/// initial attitude; no accelerometer bias), or the scenario's own biases (`None`).
+fn biases_only(name: &str, along: Option<[f64; 3]>) -> Scenario {
+    let mut sc = scenario(name, true);
+    if let Some(along) = along {
+        let c_b_n = euler_to_dcm(&Simulator::new(&sc, 1).unwrap().truth(0.0));
+        sc.errors.gyro_bias_dph = (c_b_n.transpose() * nalgebra::Vector3::from(along)).into();
+        sc.errors.accel_bias_ug = [0.0; 3];
+    }
+    sc
+}
+
 /// `pkf` as by default (moored: the vertical gyro bias from the heading's trend), normalised at `tn`.
 fn moored_pkf(tn: f64) -> MethodConfig {
     MethodConfig::Pkf(PkfConfig {
@@ -456,13 +466,7 @@ fn moored_pkf_measures_the_vertical_gyro_bias() {
     let eps_dph = 0.01;
     for name in ["static", "sway"] {
         for along in [Some([0.0, 0.0, eps_dph]), Some([0.0, eps_dph, 0.0]), None] {
-            let mut sc = scenario(name, true);
-            if let Some(along) = along {
-                let c_b_n = euler_to_dcm(&Simulator::new(&sc, 1).unwrap().truth(0.0));
-                sc.errors.gyro_bias_dph =
-                    (c_b_n.transpose() * nalgebra::Vector3::from(along)).into();
-                sc.errors.accel_bias_ug = [0.0; 3];
-            }
+            let sc = biases_only(name, along);
             let methods = [free_pkf(HOUR), moored_pkf(HOUR)];
             let e = judge_run(&sc, 1, &methods, &context(&sc), &times).unwrap();
             for (k, &t) in times.iter().enumerate() {
@@ -546,6 +550,133 @@ fn moored_pkf_on_a_turning_ship_is_not_confidently_wrong() {
                     "{rate_dph} °/h, seed {seed}, {t} s: yaw {:.1}″, σ {:.1}″",
                     moored.error[2] / ARCSEC,
                     moored.sigma[2] / ARCSEC
+                );
+            }
+        }
+    }
+}
+
+/// `spec` (a method with its `[method]` keys, e.g. `oba:domain=position`) as by default otherwise:
+/// moored, normalised at one hour.
+fn method(spec: &str) -> MethodConfig {
+    MethodConfig::from_spec_over(spec, |m| m.with_tn(HOUR)).unwrap()
+}
+
+/// The same method with `moored = false` (the heading's trend not read).
+fn free(m: MethodConfig) -> MethodConfig {
+    let mut m = m;
+    match &mut m {
+        MethodConfig::Trad(c) => c.moored = false,
+        MethodConfig::Rls(c) => c.moored = false,
+        MethodConfig::Akf(c) => c.moored = false,
+        MethodConfig::Oba(c) => c.moored = false,
+        MethodConfig::Pkf(c) => c.moored = false,
+    }
+    m.with_tn(HOUR)
+}
+
+/// The methods that hold the site's Earth-rate axis, each with the share k of ε_U·t its heading
+/// carries (methods::moored_heading, docs/long-runs.md): TRIAD at t/2 and t 1/2 on velocities and
+/// 5/8 on positions, the q-method 5/9 and 5/8.
+const HELD_AXIS: [(&str, f64); 6] = [
+    ("trad", 0.5),
+    ("trad:domain=position", 0.625),
+    ("oba", 5.0 / 9.0),
+    ("oba:domain=position", 0.625),
+    ("rls", 0.5),
+    ("akf", 0.5),
+];
+
+/// The [`HELD_AXIS`] methods as by default (moored), then each with `moored = false`.
+fn held_axis_moored_then_free() -> Vec<MethodConfig> {
+    let moored: Vec<MethodConfig> = HELD_AXIS.iter().map(|(m, _)| method(m)).collect();
+    let free = moored.iter().map(|&m| free(m));
+    moored.iter().copied().chain(free).collect()
+}
+
+/// Biases only, one hour, on `static` and `sway`: ε_U alone, ε_N alone and the scenario's own biases
+/// (every one at +0.01 °/h and +100 µg). With `moored = false` each method holding the site's axis
+/// carries k·ε_U·t beyond the limit (within 2 % and 0.6″, the methods' own residual with ε_N alone;
+/// measured 0.1–2.4 %); moored (the
+/// default) it reads ε_U from the heading's trend, removes that share, and is on the limit within
+/// a tenth of ε·t/2 (ε = the 0.01 °/h specification: 0.9″ at 1800 s, 1.8″ at 1 h; measured at most
+/// 0.58″ and 0.71″) in every case, with pitch and roll untouched and the heading's σ not smaller.
+#[test]
+fn moored_methods_remove_the_vertical_bias_share() {
+    let times = [1800.0, HOUR];
+    let eps_dph = 0.01;
+    let (methods, n) = (held_axis_moored_then_free(), HELD_AXIS.len());
+    for name in ["static", "sway"] {
+        for along in [Some([0.0, 0.0, eps_dph]), Some([0.0, eps_dph, 0.0]), None] {
+            let sc = biases_only(name, along);
+            let e = judge_run(&sc, 1, &methods, &context(&sc), &times).unwrap();
+            for (k, &t) in times.iter().enumerate() {
+                let (bias, drift, _) = yaw_limit(&sc, t);
+                let spec_half = (eps_dph * sins_align::earth::DPH * t / 2.0) / ARCSEC;
+                for (i, &(label, share)) in HELD_AXIS.iter().enumerate() {
+                    let [m, f] = [e[i][k].unwrap(), e[n + i][k].unwrap()];
+                    let off = |j: &sins_align::evaluation::Judged| j.error[2] / ARCSEC - bias;
+                    println!(
+                        "{name} {along:?} {t} s {label}: off the limit moored {:.2}″ (σ {:.1}″), free {:.2}″, k·ε_U·t = {:.2}″",
+                        off(&m),
+                        m.sigma[2] / ARCSEC,
+                        off(&f),
+                        share * drift
+                    );
+                    if along.is_some_and(|a| a[2] > 0.0) {
+                        assert!(
+                            (off(&f) - share * drift).abs() < 0.02 * share * drift + 0.6,
+                            "{name} {t} s {label}: free {:.2}″ off the limit, k·ε_U·t = {:.2}″",
+                            off(&f),
+                            share * drift
+                        );
+                    }
+                    assert!(
+                        off(&m).abs() < 0.1 * spec_half,
+                        "{name} {along:?} {t} s {label}: moored {:.2}″ off the limit, ε·t/2 = {spec_half:.2}″",
+                        off(&m)
+                    );
+                    assert!(m.sigma[2] >= f.sigma[2], "{name} {t} s {label}: σ shrank");
+                    assert!(
+                        (m.error.xy() - f.error.xy()).abs().max() < 1e-12,
+                        "{name} {t} s {label}: the level moved"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// The assumption fails for the held-axis methods too: `static` with noise and every bias, the
+/// ship turning at 1 °/h (a yaw wave of one day's period through its zero). The heading's trend is
+/// inconsistent with the bias specification, nothing is removed, and every moored method's answer
+/// is its `moored = false` answer to the bit (seeds 1–2); without the turn the same runs differ (the
+/// correction is at work, and the refusal is what makes them equal).
+#[test]
+fn moored_methods_on_a_turning_ship_answer_as_free_ones() {
+    let times = [1800.0, HOUR];
+    let mut sc = scenario("static", false);
+    let period = 24.0 * HOUR;
+    sc.angular_waves[2] = vec![sins_align::sim::Wave {
+        amplitude: 1.0 / 3600.0 * period / std::f64::consts::TAU,
+        period_s: period,
+        phase_deg: 0.0,
+    }];
+    let (methods, n) = (held_axis_moored_then_free(), HELD_AXIS.len());
+    let still = scenario("static", false);
+    for seed in 1..=2 {
+        let e = judge_run(&sc, seed, &methods, &context(&sc), &times).unwrap();
+        let e_still = judge_run(&still, seed, &methods, &context(&still), &times).unwrap();
+        for k in 0..times.len() {
+            for (i, (label, _)) in HELD_AXIS.iter().enumerate() {
+                let [m, f] = [e[i][k].unwrap(), e[n + i][k].unwrap()];
+                assert_eq!(m.error, f.error, "seed {seed}, {} s, {label}", times[k]);
+                assert_eq!(m.sigma, f.sigma, "seed {seed}, {} s, {label}", times[k]);
+                let [m, f] = [e_still[i][k].unwrap(), e_still[n + i][k].unwrap()];
+                assert_ne!(
+                    m.error, f.error,
+                    "seed {seed}, {} s, {label}: still",
+                    times[k]
                 );
             }
         }

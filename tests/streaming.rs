@@ -54,18 +54,22 @@ fn simulate(dir: &TempDir) -> PathBuf {
 
 /// `sins-align align --input INPUT --latitude 34 --output att.csv`.
 fn align_offline(input: &Path, output: &Path) -> Vec<AttitudeRow> {
-    run(
-        &offline_tool(),
-        &[
-            "align",
-            "--input",
-            input.to_str().unwrap(),
-            "--latitude",
-            "34",
-            "--output",
-            output.to_str().unwrap(),
-        ],
-    );
+    align_offline_with(input, output, &[])
+}
+
+/// [`align_offline`] with more arguments (e.g. `--method trad`).
+fn align_offline_with(input: &Path, output: &Path, more: &[&str]) -> Vec<AttitudeRow> {
+    let mut args = vec![
+        "align",
+        "--input",
+        input.to_str().unwrap(),
+        "--latitude",
+        "34",
+        "--output",
+        output.to_str().unwrap(),
+    ];
+    args.extend_from_slice(more);
+    run(&offline_tool(), &args);
     read_attitude_csv(BufReader::new(File::open(output).unwrap())).unwrap()
 }
 
@@ -106,6 +110,8 @@ struct Streamed {
 #[derive(Default)]
 struct StreamOptions<'a> {
     parallel_axes: bool,
+    /// `alignd run --method` (the default method when `None`).
+    method: Option<&'a str>,
     /// Also record the IMU stream with `sensor-replay record` into this file.
     record_imu: Option<&'a Path>,
 }
@@ -130,6 +136,9 @@ fn stream(dir: &TempDir, tag: &str, input: &Path, options: StreamOptions) -> Str
     ];
     if options.parallel_axes {
         alignd_args.push("--parallel-axes");
+    }
+    if let Some(method) = options.method {
+        alignd_args.extend(["--method", method]);
     }
     let mut alignd = Proc::spawn("alignd", &binary("alignd"), &alignd_args, &alignd_log);
 
@@ -365,6 +374,26 @@ fn streamed_attitude_matches_the_offline_tool_and_nothing_is_lost() {
     let imu = simulate(&dir);
     let offline = align_offline(&imu, &dir.path("att.csv"));
     let streamed = stream(&dir, "inline", &imu, StreamOptions::default());
+    check_matches_offline(&streamed.rows, &offline);
+}
+
+/// The same for `trad`, whose moored heading correction refreshes its trend once a second of data:
+/// the refresh follows the epochs' time, not the wall clock, so streamed equals offline.
+#[test]
+fn streamed_moored_trad_matches_the_offline_tool() {
+    let _turn = serial();
+    let dir = TempDir::new("trad");
+    let imu = simulate(&dir);
+    let offline = align_offline_with(&imu, &dir.path("att.csv"), &["--method", "trad"]);
+    let streamed = stream(
+        &dir,
+        "trad",
+        &imu,
+        StreamOptions {
+            method: Some("trad"),
+            ..StreamOptions::default()
+        },
+    );
     check_matches_offline(&streamed.rows, &offline);
 }
 

@@ -57,6 +57,9 @@ pub struct VerticalBias {
     pub rate: f64,
     /// Its 1σ, rad/s: angle random walk, sway leakage and the level's coupling.
     pub sigma: f64,
+    /// The part of `sigma` that is the sway's leakage into the trend, rad/s; the rest (the angle
+    /// random walk's trend and the level's coupling) is a rate the computed heading really has.
+    pub leakage: f64,
     /// Whether it agrees with the bias specification (|ε̂_U| ≤ 3·sqrt(σ_spec² + σ²)); when not, the
     /// ship is taken to be turning and the estimate is not used.
     pub consistent: bool,
@@ -282,6 +285,7 @@ impl HeadingDrift {
         Some(VerticalBias {
             rate,
             sigma,
+            leakage,
             consistent,
         })
     }

@@ -53,6 +53,13 @@ pub struct AkfConfig {
     pub lambda0: f64,
     /// half | initial | current: where the first reconstructed vector is taken (t2/2, t1 -> 0 as the paper, or dV/dt at t2).
     pub first: FirstVector,
+    /// The base is moored (true, the default: it sways about a mean heading, it does not turn): the
+    /// vertical gyro bias is read from the heading's trend and its share of the heading (k·ε_U·t;
+    /// methods::moored_heading, docs/long-runs.md, "The methods that hold the site's axis") is
+    /// removed. A trend inconsistent with the bias specification is not used. Nothing is removed
+    /// with `first = "initial"` or `"current"`, whose share is not exact. Set false for a base that
+    /// may turn slowly.
+    pub moored: bool,
 }
 
 impl Default for AkfConfig {
@@ -72,6 +79,7 @@ impl Default for AkfConfig {
             lambda0: 1.0,
             // t2/2, as `rls`: better than the paper's t1 -> 0 on four of five scenarios (docs/akf.md §6).
             first: FirstVector::Half,
+            moored: true,
         }
     }
 }

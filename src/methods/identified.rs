@@ -11,7 +11,9 @@
 //! - what the sensor's bias specification puts into any stationary alignment at the site
 //!   ([`crate::limit::bias_sigma`], docs/alignment.md eq. 24).
 
-use super::{estimate_from, noise_floor, Estimate, SensorBiases, SensorNoise, Solver};
+use super::{
+    estimate_from, noise_floor, with_bias_share, Estimate, SensorBiases, SensorNoise, Solver,
+};
 use crate::attitude::skew;
 use crate::earth::Earth;
 use crate::identification::moored::HeadingDrift;
@@ -219,12 +221,8 @@ impl Solver for Identified {
         let (c_b0_to_i0, sigma) = (*self
             .solved
             .get_or_init(|| self.solve_at(axes, self.update_t)))?;
-        let mut estimate = estimate_from(&self.earth, epoch, &c_b0_to_i0, sigma);
-        let b = &self.biases;
-        let bias = crate::limit::bias_sigma(&self.earth, b.gyro, b.accel, &estimate.c_b_to_n);
-        // The root-sum-square: the values are angles, far from overflow, so without `hypot`'s cost.
-        estimate.sigma = estimate.sigma.zip_map(&bias, |a, b| (a * a + b * b).sqrt());
-        Some(estimate)
+        let estimate = estimate_from(&self.earth, epoch, &c_b0_to_i0, sigma);
+        Some(with_bias_share(estimate, &self.earth, &self.biases))
     }
 }
 

@@ -9,6 +9,7 @@
 
 mod akf;
 mod identified;
+mod moored_heading;
 mod oba;
 mod pkf;
 mod rls;
@@ -16,6 +17,7 @@ mod trad;
 
 pub use akf::{AkfConfig, AkfLaw};
 pub use identified::{IdentificationConfig, Identified};
+use moored_heading::{drift_share, MooredHeading, Weighing};
 pub use oba::{Oba, ObaConfig};
 pub use pkf::PkfConfig;
 pub use rls::RlsConfig;
@@ -23,7 +25,8 @@ pub use trad::{TradConfig, Traditional};
 
 use crate::earth::{Earth, OMEGA_IE};
 use crate::identification::{
-    AxisFilter, AxisSnapshot, Basis, ColouredFilter, Disturbance, Domain, NoiseLaw, MAX_PARAMS,
+    AxisFilter, AxisSnapshot, Basis, ColouredFilter, Disturbance, Domain, FirstVector, NoiseLaw,
+    MAX_PARAMS,
 };
 use crate::imu::{ImuSample, SampleError};
 use crate::mechanisation::{Epoch, Mechanisation, SubsampleError};
@@ -237,10 +240,11 @@ pub struct SensorBiases {
 pub struct Context {
     /// The site.
     pub earth: Earth,
-    /// Sensor white noise: the σ of `trad` and `oba`, the tilt random-walk model of `pkf`.
+    /// Sensor white noise: the σ of `trad` and `oba` (with the biases' share), the tilt random-walk
+    /// model of `pkf`.
     pub noise: SensorNoise,
-    /// Sensor bias specification: its share of the σ of the identification methods (`rls`, `akf`,
-    /// `pkf`), which no stationary alignment can estimate (docs/alignment.md eq. 24).
+    /// Sensor bias specification: its share of every method's σ, which no stationary alignment can
+    /// estimate (docs/alignment.md eq. 24).
     pub biases: SensorBiases,
     /// Sub-samples per mechanisation update (1–5).
     pub subsamples: usize,
@@ -387,8 +391,35 @@ impl MethodConfig {
             mechanisation,
             plausibility: None,
             axes,
-            solver,
+            solver: self.moored_heading(solver, ctx),
         })
+    }
+
+    /// `solver` with the vertical gyro bias's share of its heading removed, for the methods that
+    /// hold the site's Earth-rate axis when `moored` (moored `pkf` fits the apparent axis instead);
+    /// unchanged where that share is not exact ([`drift_share`]) or without a gyro bias
+    /// specification to judge the heading's trend by.
+    fn moored_heading(&self, solver: Box<dyn Solver>, ctx: &Context) -> Box<dyn Solver> {
+        let weighing = match self {
+            MethodConfig::Trad(c) if c.moored => {
+                Some((Weighing::Triad(FirstVector::Half), c.domain))
+            }
+            MethodConfig::Rls(c) if c.moored => Some((Weighing::Triad(c.first), Domain::Velocity)),
+            MethodConfig::Akf(c) if c.moored => Some((Weighing::Triad(c.first), Domain::Velocity)),
+            MethodConfig::Oba(c) if c.moored => Some((Weighing::LeastSquares, c.domain)),
+            _ => None,
+        };
+        match weighing.and_then(|(w, d)| drift_share(w, d)) {
+            Some(share) if ctx.biases.gyro > 0.0 => Box::new(MooredHeading::new(
+                solver,
+                ctx.earth,
+                share,
+                ctx.noise.arw,
+                ctx.biases.gyro,
+                ctx.biases.accel,
+            )),
+            _ => solver,
+        }
     }
 }
 
@@ -444,6 +475,19 @@ pub(crate) fn estimate_from(
         c_b_to_n0: earth.c_e_to_n() * c_b0_to_i0,
         sigma,
     }
+}
+
+/// `estimate` with the bias specification's share at the site (`biases`, eq. 24) root-sum-squared to
+/// its σ: what no stationary alignment can estimate, which every method's σ carries.
+pub(crate) fn with_bias_share(
+    mut estimate: Estimate,
+    earth: &Earth,
+    biases: &SensorBiases,
+) -> Estimate {
+    let bias = crate::limit::bias_sigma(earth, biases.gyro, biases.accel, &estimate.c_b_to_n);
+    // The root-sum-square: the values are angles, far from overflow, so without `hypot`'s cost.
+    estimate.sigma = estimate.sigma.zip_map(&bias, |a, b| (a * a + b * b).sqrt());
+    estimate
 }
 
 /// The white-noise floor at time t, rad: for pitch and roll the tilt random walk observed in the

@@ -1,6 +1,9 @@
 //! `oba`: optimisation-based alignment, the q-method over every (α, β) pair (eq. 22–23; PSINS `alignWahba`).
 
-use super::{estimate_from, noise_floor, Context, Estimate, SensorNoise, Solver};
+use super::{
+    estimate_from, noise_floor, with_bias_share, Context, Estimate, SensorBiases, SensorNoise,
+    Solver,
+};
 use crate::earth::Earth;
 use crate::identification::{AxisSnapshot, Domain};
 use crate::mechanisation::Epoch;
@@ -20,12 +23,19 @@ use nalgebra::{Matrix4, SymmetricEigen, UnitQuaternion, Vector3};
 pub struct ObaConfig {
     /// velocity | position: the q-method over apparent velocity or apparent position pairs.
     pub domain: Domain,
+    /// The base is moored (true, the default: it sways about a mean heading, it does not turn): the
+    /// vertical gyro bias is read from the heading's trend and its share of the heading (k·ε_U·t;
+    /// methods::moored_heading, docs/long-runs.md, "The methods that hold the site's axis") is
+    /// removed. A trend inconsistent with the bias specification is not used. Set false for a base
+    /// that may turn slowly.
+    pub moored: bool,
 }
 
 impl Default for ObaConfig {
     fn default() -> Self {
         ObaConfig {
             domain: Domain::Velocity,
+            moored: true,
         }
     }
 }
@@ -33,31 +43,35 @@ impl Default for ObaConfig {
 impl ObaConfig {
     /// The solver at the context's site and sensor.
     pub fn solver(&self, ctx: &Context) -> Oba {
-        Oba::new(ctx.earth, self.domain, ctx.start_s, ctx.noise)
+        Oba::new(ctx, self.domain)
     }
 }
 
 /// Minimises Σ_k T_s |β_k − C α_k|² with α = V^{b0} (or P^{b0}) and β = V^{i0} (or P^{i0}): q_{b0}^{i0} is the
 /// eigenvector of the smallest eigenvalue of K = Σ T_s (L(β) − R(α))ᵀ(L(β) − R(α)). Constant memory.
-/// Its σ is the white-noise floor of the configured sensor.
+/// Its σ is the white-noise floor of the configured sensor and the bias specification's share at the
+/// site, root-sum-square (no covariance of its own: under linear sway, which it does not model, its
+/// error can lie far outside that σ; README, "Accuracy").
 pub struct Oba {
     earth: Earth,
     domain: Domain,
     start_s: f64,
     noise: SensorNoise,
+    biases: SensorBiases,
     k: Matrix4<f64>,
     last_t: f64,
     latest: Option<Epoch>,
 }
 
 impl Oba {
-    /// `domain` selects velocity or position pairs.
-    pub fn new(earth: Earth, domain: Domain, start_s: f64, noise: SensorNoise) -> Self {
+    /// `domain` (at the site, sensor and start time of `ctx`) selects velocity or position pairs.
+    pub fn new(ctx: &Context, domain: Domain) -> Self {
         Oba {
-            earth,
+            earth: ctx.earth,
             domain,
-            start_s,
-            noise,
+            start_s: ctx.start_s,
+            noise: ctx.noise,
+            biases: ctx.biases,
             k: Matrix4::zeros(),
             last_t: 0.0,
             latest: None,
@@ -113,12 +127,13 @@ impl Solver for Oba {
         let v = eig.eigenvectors.column(imin);
         let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(v[0], v[1], v[2], v[3]));
         let c = q.to_rotation_matrix().into_inner();
-        Some(estimate_from(
+        let estimate = estimate_from(
             &self.earth,
             &epoch,
             &c,
             noise_floor(&self.earth, &self.noise, epoch.t),
-        ))
+        );
+        Some(with_bias_share(estimate, &self.earth, &self.biases))
     }
 }
 

@@ -25,6 +25,13 @@ pub struct RlsConfig {
     pub tn: f64,
     /// half | initial | current: where the first reconstructed vector is taken (t2/2, t1 -> 0, or dV/dt at t2).
     pub first: FirstVector,
+    /// The base is moored (true, the default: it sways about a mean heading, it does not turn): the
+    /// vertical gyro bias is read from the heading's trend and its share of the heading (k·ε_U·t;
+    /// methods::moored_heading, docs/long-runs.md, "The methods that hold the site's axis") is
+    /// removed. A trend inconsistent with the bias specification is not used. Nothing is removed
+    /// with `first = "initial"` or `"current"`, whose share is not exact. Set false for a base that
+    /// may turn slowly.
+    pub moored: bool,
 }
 
 impl Default for RlsConfig {
@@ -32,6 +39,7 @@ impl Default for RlsConfig {
         RlsConfig {
             tn: 600.0,
             first: FirstVector::Half,
+            moored: true,
         }
     }
 }

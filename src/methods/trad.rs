@@ -1,7 +1,10 @@
 //! `trad`: the traditional dual-vector alignment on raw apparent velocity (or position), t1 = t2/2
 //! (eq. 11; PSINS `aligni0`).
 
-use super::{estimate_from, noise_floor, Context, Estimate, SensorNoise, Solver};
+use super::{
+    estimate_from, noise_floor, with_bias_share, Context, Estimate, SensorBiases, SensorNoise,
+    Solver,
+};
 use crate::earth::Earth;
 use crate::identification::{AxisSnapshot, Domain};
 use crate::mechanisation::Epoch;
@@ -30,12 +33,19 @@ const HISTORY_SPACING: f64 = 2.5e-4;
 pub struct TradConfig {
     /// velocity | position: TRIAD on the apparent velocities (PSINS attkv) or positions (attk).
     pub domain: Domain,
+    /// The base is moored (true, the default: it sways about a mean heading, it does not turn): the
+    /// vertical gyro bias is read from the heading's trend and its share of the heading (k·ε_U·t;
+    /// methods::moored_heading, docs/long-runs.md, "The methods that hold the site's axis") is
+    /// removed. A trend inconsistent with the bias specification is not used. Set false for a base
+    /// that may turn slowly.
+    pub moored: bool,
 }
 
 impl Default for TradConfig {
     fn default() -> Self {
         TradConfig {
             domain: Domain::Velocity,
+            moored: true,
         }
     }
 }
@@ -43,7 +53,7 @@ impl Default for TradConfig {
 impl TradConfig {
     /// The solver at the context's site and sensor.
     pub fn solver(&self, ctx: &Context) -> Traditional {
-        Traditional::new(ctx.earth, self.domain, ctx.start_s, ctx.noise)
+        Traditional::new(ctx, self.domain)
     }
 }
 
@@ -52,25 +62,29 @@ impl TradConfig {
 /// integrals: epochs spaced by
 /// [`HISTORY_SPACING`] of their time, and only from the last one at or before t2/2 on, since t2/2 only
 /// grows. Its memory is therefore bounded (≈ 2 800 epochs, 90 kB) however long it runs.
-/// Its σ is the white-noise floor of the configured sensor (it has no covariance of its own).
+/// Its σ is the white-noise floor of the configured sensor and the bias specification's share at the
+/// site, root-sum-square (it has no covariance of its own: under linear sway, which it does not
+/// model, its error can lie far outside that σ; README, "Accuracy").
 pub struct Traditional {
     earth: Earth,
     domain: Domain,
     start_s: f64,
     noise: SensorNoise,
+    biases: SensorBiases,
     /// (t, V^{b0} or P^{b0}) at the kept epochs, from the last one at or before t2/2 on.
     history: VecDeque<(f64, Vector3<f64>)>,
     latest: Option<Epoch>,
 }
 
 impl Traditional {
-    /// `domain` selects velocity (PSINS `attkv`) or position (`attk`) vectors.
-    pub fn new(earth: Earth, domain: Domain, start_s: f64, noise: SensorNoise) -> Self {
+    /// `domain` (at the site, sensor and start time of `ctx`) selects velocity (PSINS `attkv`) or position (`attk`) vectors.
+    pub fn new(ctx: &Context, domain: Domain) -> Self {
         Traditional {
-            earth,
+            earth: ctx.earth,
             domain,
-            start_s,
-            noise,
+            start_s: ctx.start_s,
+            noise: ctx.noise,
+            biases: ctx.biases,
             history: VecDeque::new(),
             latest: None,
         }
@@ -137,11 +151,12 @@ impl Solver for Traditional {
             oa
         };
         let c = triad(&self.reference(t1), &self.reference(t2), &o1, &o2)?;
-        Some(estimate_from(
+        let estimate = estimate_from(
             &self.earth,
             &epoch,
             &c,
             noise_floor(&self.earth, &self.noise, epoch.t),
-        ))
+        );
+        Some(with_bias_share(estimate, &self.earth, &self.biases))
     }
 }
