@@ -410,14 +410,9 @@ impl MethodConfig {
             _ => None,
         };
         match weighing.and_then(|(w, d)| drift_share(w, d)) {
-            Some(share) if ctx.biases.gyro > 0.0 => Box::new(MooredHeading::new(
-                solver,
-                ctx.earth,
-                share,
-                ctx.noise.arw,
-                ctx.biases.gyro,
-                ctx.biases.accel,
-            )),
+            Some(share) if ctx.biases.gyro > 0.0 => {
+                Box::new(MooredHeading::new(solver, ctx, share))
+            }
             _ => solver,
         }
     }

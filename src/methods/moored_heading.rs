@@ -22,7 +22,7 @@
 //! inconsistent with the bias specification (a turning ship) is not used: the answer is then the
 //! wrapped method's, unchanged.
 
-use super::{Estimate, Solver};
+use super::{Context, Estimate, Solver};
 use crate::earth::Earth;
 use crate::identification::moored::{HeadingDrift, VerticalBias};
 use crate::identification::{AxisSnapshot, Domain, FirstVector};
@@ -78,33 +78,28 @@ pub struct MooredHeading {
     drift: HeadingDrift,
     /// How far the answer still moves, for the heading's reference.
     settling: Settling,
-    /// s, time of the next refresh of `bias`.
+    /// s, time of the next refresh of `trend`.
     next_t: f64,
-    /// ε̂_U at the latest refresh, when consistent with the bias specification.
-    bias: Option<VerticalBias>,
+    /// The heading's trend to remove and its 1σ (rad/s, [`posterior`]) at the latest refresh, when
+    /// the estimate is consistent with the bias specification.
+    trend: Option<(f64, f64)>,
 }
 
 impl MooredHeading {
-    /// Wraps `inner`, whose heading carries `share`·ε_U·t, at `earth`, for a sensor with angle random
-    /// walk `arw` (rad/√s) and bias 1σ `gyro` (rad/s), `accel` (m/s²) per axis.
-    pub fn new(
-        inner: Box<dyn Solver>,
-        earth: Earth,
-        share: f64,
-        arw: f64,
-        gyro: f64,
-        accel: f64,
-    ) -> Self {
+    /// Wraps `inner`, whose heading carries `share`·ε_U·t, at the site and for the sensor (angle
+    /// random walk, bias 1σ) of `ctx`.
+    pub fn new(inner: Box<dyn Solver>, ctx: &Context, share: f64) -> Self {
+        let (gyro, accel) = (ctx.biases.gyro, ctx.biases.accel);
         MooredHeading {
             inner,
-            earth,
+            earth: ctx.earth,
             share,
             gyro,
             accel,
-            drift: HeadingDrift::new(earth, arw, gyro, accel),
+            drift: HeadingDrift::new(ctx.earth, ctx.noise.arw, gyro, accel),
             settling: Settling::default(),
             next_t: 0.0,
-            bias: None,
+            trend: None,
         }
     }
 }
@@ -135,14 +130,17 @@ impl Solver for MooredHeading {
             let cov = Matrix3::from_diagonal(&own.add_scalar(change * change / 3.0));
             self.drift.offer_reference(epoch.t, &c_i0_to_b0, &cov);
         }
-        self.bias = self.drift.estimate(&c_i0_to_b0).filter(|b| b.consistent);
+        self.trend = self
+            .drift
+            .estimate(&c_i0_to_b0)
+            .filter(|b| b.consistent)
+            .map(|b| posterior(&b, self.gyro));
     }
 
     fn solve(&self) -> Option<Estimate> {
         let estimate = self.inner.solve()?;
-        Some(match &self.bias {
-            Some(b) => {
-                let (rate, sigma) = posterior(b, self.gyro);
+        Some(match self.trend {
+            Some((rate, sigma)) => {
                 let drift = rate * estimate.t;
                 let (k, t) = (self.share, estimate.t);
                 corrected(&estimate, k * drift, (1.0 - k) * drift, k * sigma * t)
