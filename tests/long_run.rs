@@ -53,11 +53,11 @@ fn yaw_limit(sc: &Scenario, t: f64) -> (f64, f64, f64) {
 }
 
 /// Biases only, on `sway`, the scenario's biases and the same with the z gyro bias negated, 4 h.
-/// The default (moored, the walk's share following u(t)) at 1 h is on the limit's bias within a
-/// fifth of ε·t/2 (ε = the 0.01 °/h specification: 3.6″), and at 4 h within 12 % of it: 57.5″
-/// against 52.5″ and 57.0″ against 59.6″ measured, a residual first order in the bias that depends
-/// on the walk's share and whose cause is open (docs/long-runs.md); issue 12's goal at 4 h is not
-/// met. The free fit with the share held (`moored = false, follow_up = false`, stop 20's default)
+/// The default (moored, the walk's share following u(t), the held-axis heading combined) at 1 h is
+/// on the limit's bias within a fifth of ε·t/2 (ε = the 0.01 °/h specification: 3.6″), and at 4 h
+/// within 6 % of it: 54.9″ against 52.5″ and 57.4″ against 59.6″ measured (the fused heading alone:
+/// 57.5″ and 57.0″, the fusion's priors' shrinkage, `noise_free_pkf_without_the_walk_is_exact_over_four_hours`).
+/// The free fit with the share held (`moored = false, follow_up = false`, stop 20's default)
 /// at 1 h within 1.1·|ε_U|·t of it (plus 5 %: eq. 24 is first order) and at 4 h within 8 % (56.1″).
 /// Pitch and roll within 3 % throughout. With the site's latitude and rate held the yaw was 146″
 /// and 91.5″ at 4 h (docs/alignment.md §13).
@@ -83,7 +83,7 @@ fn bias_only_pkf_holds_over_four_hours() {
                 let err = e[m][k].unwrap() / ARCSEC;
                 let allowed = match (m, t > HOUR) {
                     (0, false) => 0.2 * spec_half,
-                    (0, true) => 0.12 * bias.abs(),
+                    (0, true) => 0.06 * bias.abs(),
                     (_, false) => 1.1 * drift + 0.05 * bias.abs(),
                     (_, true) => 0.08 * bias.abs(),
                 };
@@ -115,6 +115,45 @@ fn bias_only_pkf_holds_over_four_hours() {
                         lim[a]
                     );
                 }
+            }
+        }
+    }
+}
+
+/// Biases only on `static`, 4 h: the model is exact. With the tilt walk's disturbance states off (a
+/// context whose sensor has no random walks, so the filters carry none), the fused heading (moored,
+/// `held_axis_heading = false`) and the free fit land on eq. 24's yaw limit within 0.2″ at 1 h and
+/// 4 h, for a vertical gyro bias alone and for the scenario's biases (measured at most 0.10″). With
+/// the walk states on (the real sensor's), the same noise-free data end up to 3″ off at 4 h
+/// (5″ before the rate's prior was counted once): not a misfit but the fusion's priors (the bias
+/// specification's 1σ on the apparent axis's latitude, rate and first length), towards which the
+/// walk's freedom lets the estimate shrink. Widened tenfold (a temporary switch, docs/long-runs.md
+/// "The 4 h residual") the free fit ends 0.03″ off.
+#[test]
+fn noise_free_pkf_without_the_walk_is_exact_over_four_hours() {
+    let times = [HOUR, 4.0 * HOUR];
+    for along in [Some([0.0, 0.0, 0.01]), None] {
+        let mut sc = biases_only("static", along);
+        sc.duration_s = 4.0 * HOUR;
+        let mut ctx = context(&sc);
+        ctx.noise.arw = 0.0;
+        ctx.noise.vrw = 0.0;
+        let fused = MethodConfig::Pkf(PkfConfig {
+            tn: 4.0 * HOUR,
+            held_axis_heading: false,
+            ..PkfConfig::default()
+        });
+        let methods = [fused, free_pkf(4.0 * HOUR)];
+        let e = evaluate_run(&sc, 1, &methods, &ctx, &times).unwrap();
+        for (k, &t) in times.iter().enumerate() {
+            let (bias, _, _) = yaw_limit(&sc, t);
+            for (m, name) in [(0, "moored"), (1, "free")] {
+                let off = e[m][k].unwrap()[2] / ARCSEC - bias;
+                println!("{along:?} {name} at {t} s: yaw {off:.3}″ off the limit {bias:.2}″");
+                assert!(
+                    off.abs() < 0.2,
+                    "{along:?} {name} at {t} s: yaw {off:.3}″ off the limit {bias:.2}″"
+                );
             }
         }
     }
@@ -381,11 +420,13 @@ fn shared_walk_heading_sigma(name: &str, bias_freedom: bool, times: &[f64]) -> V
 /// The gyros' angle random walk alone, `static`, 4 h, 10 seeds. The shared-walk model of
 /// [`shared_walk_heading_sigma`] without bias freedom reaches the floor of eq. 25 (within 5 %):
 /// the floor is what one walk of the three axes leaves. With the freedom in the apparent axis that
-/// `pkf` needs to hold the biases over hours, the same model's heading σ is the reference, and
-/// `pkf`'s yaw std at 4 h (`follow_up`: the walk's share follows u(t)) is within 1.2× of it. With
-/// the walk's share on each axis held at the
-/// first epoch's (1 − u_i(0)², 0 for the axis then vertical, about a half after 4 h as gravity
-/// turns in b0) it was 27.1″ against the model's 19.2″ (docs/long-runs.md).
+/// `pkf`'s fusion needs to hold the biases over hours, the same model's heading σ is the reference,
+/// and the fused heading's yaw std at 4 h (`held_axis_heading = false`; `follow_up`: the walk's
+/// share follows u(t)) is within 1.2× of it (measured 17.4″ against 19.2″). With the walk's share
+/// on each axis held at the first epoch's (1 − u_i(0)², 0 for the axis then vertical, about a half
+/// after 4 h as gravity turns in b0) it was 27.1″. The default combines that heading with the
+/// held-axis one, which has no such freedom: its std is within 1.6× of the floor (measured 11.7″
+/// against 8.5″) and below the fused heading's.
 #[test]
 fn arw_only_pkf_heading_follows_the_shared_walk_model() {
     let times = [1800.0, HOUR, 4.0 * HOUR];
@@ -405,20 +446,32 @@ fn arw_only_pkf_heading_follows_the_shared_walk_model() {
             free[k]
         );
     }
-    let method = MethodConfig::Pkf(PkfConfig {
+    let combined = PkfConfig {
         tn: 4.0 * HOUR,
-        follow_up: true,
         ..PkfConfig::default()
-    });
+    };
+    let fused = PkfConfig {
+        held_axis_heading: false,
+        ..combined
+    };
+    let methods = [fused, combined].map(MethodConfig::Pkf);
     let runs: Vec<_> = (1..=10)
-        .map(|s| evaluate_run(&sc, s, &[method], &ctx, &[4.0 * HOUR]).unwrap())
+        .map(|s| evaluate_run(&sc, s, &methods, &ctx, &[4.0 * HOUR]).unwrap())
         .collect();
-    let std = Stats::of(runs.iter().map(|r| r[0][0].unwrap()[2] / ARCSEC)).std;
-    println!("yaw std {std:.1}″, shared walk {held:.1?}″ (floor reached: {free:.1?}″)");
+    let [fused, combined] =
+        [0, 1].map(|m| Stats::of(runs.iter().map(|r| r[m][0].unwrap()[2] / ARCSEC)).std);
+    println!(
+        "yaw std fused {fused:.1}″, combined {combined:.1}″; shared walk {held:.1?}″ (floor reached: {free:.1?}″)"
+    );
     assert!(
-        std < 1.2 * held[2],
-        "yaw std {std:.1}″ at 4 h against the shared-walk model's {:.1}″",
+        fused < 1.2 * held[2],
+        "fused yaw std {fused:.1}″ at 4 h against the shared-walk model's {:.1}″",
         held[2]
+    );
+    assert!(
+        combined < 1.6 * free[2] && combined < fused,
+        "combined yaw std {combined:.1}″ at 4 h against the floor's {:.1}″ and the fused {fused:.1}″",
+        free[2]
     );
 }
 

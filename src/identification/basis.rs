@@ -122,10 +122,14 @@ impl Model {
             Model::PolyVelocity { .. } => [big, big, big, 0.0, 0.0, 0.0, 0.0],
             Model::TrigVelocity { .. } => [big, big, big, 10.0, 0.0, 0.0, 0.0],
             Model::TrigPosition { tn, prior } => {
-                // The rate columns' coefficients are η·(C a_j)_i with |(C a_j)_i| ≤ |a_j|: their prior
-                // is the rate's (one per axis, the sizes the bias specification allows).
+                // The rate columns' coefficients are η·(C a_j)_i: over the three axes column j tells
+                // η within σ/|a_j| for a prior σ on each of its coefficients, and the two columns
+                // together within σ/(√2·|a_j|). Each therefore gets √2 times the rate's prior, so
+                // that the axes carry η's prior once (the fusion adds none of its own;
+                // docs/long-runs.md, "The 4 h residual").
                 let r = self.rate_coefficients(earth).map_or([0.0; 2], |a| {
-                    [a.column(0).norm(), a.column(1).norm()].map(|v| prior.rate * v)
+                    [a.column(0).norm(), a.column(1).norm()]
+                        .map(|v| std::f64::consts::SQRT_2 * prior.rate * v)
                 });
                 [big, big, big, 10.0 * tn, 10.0, r[0], r[1]]
             }

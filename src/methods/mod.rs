@@ -8,6 +8,7 @@
 //! [`Stages`] composes them in order and is the [`Aligner`] used offline.
 
 mod akf;
+mod held_axis_heading;
 mod identified;
 mod moored_heading;
 mod oba;
@@ -385,7 +386,10 @@ impl MethodConfig {
             MethodConfig::Oba(c) => (None, Box::new(c.solver(ctx)) as Box<dyn Solver>),
             MethodConfig::Rls(c) => identified(c.identification(ctx)),
             MethodConfig::Akf(c) => identified(c.identification(ctx)),
-            MethodConfig::Pkf(c) => identified(c.identification(ctx)),
+            MethodConfig::Pkf(c) => {
+                let (axes, fused) = identified(c.identification(ctx));
+                (axes, c.with_held_axis_heading(fused, ctx))
+            }
         };
         Ok(Stages {
             mechanisation,

@@ -104,6 +104,14 @@ impl MooredHeading {
     }
 }
 
+impl MooredHeading {
+    /// Whether the heading's trend is being removed (it agrees with the bias specification); when
+    /// not, the answer is the wrapped method's, which carries its share of ε_U·t.
+    pub fn removes_trend(&self) -> bool {
+        self.trend.is_some()
+    }
+}
+
 impl Solver for MooredHeading {
     fn name(&self) -> &'static str {
         self.inner.name()

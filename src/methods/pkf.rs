@@ -3,12 +3,17 @@
 //! as disturbance states (from the sensor's angle and velocity random walk), the linear sway as a
 //! band-pass disturbance or as spectral lines identified from the data, a white variance for what
 //! none of them models (identified with the lines from the data), measurement updates every
-//! `interval_s`; the heading from the rotation-constrained fusion of the three axes, the level
+//! `interval_s`; the heading from the rotation-constrained fusion of the three axes (on a moored
+//! base combined with the same fit's heading on the site's axis, `held_axis_heading`), the level
 //! from the modelled specific force at the current time.
 
-use super::{Context, IdentificationConfig};
+use super::held_axis_heading::HeldAxisHeading;
+use super::moored_heading::{drift_share, MooredHeading, Weighing};
+use super::{Context, IdentificationConfig, Identified, Solver};
 use crate::identification::fusion::{first_length_sigma, latitude_sigma, rate_sigma, ShapePrior};
-use crate::identification::{Disturbance, FirstVector, Model, NoiseLaw, SwayBand, SwayLines};
+use crate::identification::{
+    Disturbance, Domain, FirstVector, Model, NoiseLaw, SwayBand, SwayLines,
+};
 
 /// Most measurement updates the sway window may hold: they are buffered until the lines are identified
 /// and the identification's cost grows with their number times the frequency grid's.
@@ -52,6 +57,11 @@ pub struct PkfConfig {
     /// estimate inconsistent with the bias specification (a turning ship) is not used, and the
     /// answer is then the one of `moored = false`. Set false for a base that may turn slowly.
     pub moored: bool,
+    /// With `moored`: the heading combines the fused one with TRIAD on the same fit at t/2 and t on
+    /// the site's Earth-rate axis, its vertical gyro bias share removed by the heading's trend, each
+    /// weighed by its own σ (true, the default: over hours the fused heading's noise stops falling,
+    /// docs/long-runs.md "The held-axis heading"); false gives the fused heading alone.
+    pub held_axis_heading: bool,
 }
 
 impl Default for PkfConfig {
@@ -64,6 +74,7 @@ impl Default for PkfConfig {
             sway_window_s: 60.0,
             follow_up: true,
             moored: true,
+            held_axis_heading: true,
         }
     }
 }
@@ -101,6 +112,45 @@ impl PkfConfig {
             interval_s: self.interval_s,
             fused: true,
         }
+    }
+
+    /// The held-axis heading's reconstruction of the same fit (`held_axis_heading`): TRIAD on the
+    /// apparent velocities at t/2 and t against the site's, without the fusion.
+    pub fn held_identification(&self, ctx: &Context) -> IdentificationConfig {
+        IdentificationConfig {
+            first: FirstVector::Half,
+            fused: false,
+            ..self.identification(ctx)
+        }
+    }
+
+    /// `fused`, the solver of [`PkfConfig::identification`], with its heading combined with the
+    /// held-axis heading when `moored` and `held_axis_heading` (and the sensor has a gyro bias
+    /// specification to judge the heading's trend by); unchanged otherwise.
+    pub(super) fn with_held_axis_heading(
+        &self,
+        fused: Box<dyn Solver>,
+        ctx: &Context,
+    ) -> Box<dyn Solver> {
+        if !(self.moored && self.held_axis_heading && ctx.biases.gyro > 0.0) {
+            return fused;
+        }
+        let held = Identified::new(
+            self.held_identification(ctx),
+            ctx.earth,
+            ctx.biases,
+            ctx.start_s,
+        );
+        let share = drift_share(Weighing::Triad(FirstVector::Half), Domain::Velocity)
+            .expect("TRIAD at t/2 and t has an exact share");
+        let held = MooredHeading::new(Box::new(held), ctx, share);
+        Box::new(HeldAxisHeading::new(
+            fused,
+            held,
+            ctx.earth,
+            ctx.biases.gyro,
+            ctx.biases.accel,
+        ))
     }
 
     /// The values the filter cannot take.

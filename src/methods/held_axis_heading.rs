@@ -1,0 +1,175 @@
+//! Moored `pkf`'s heading over hours: the fused heading combined with the heading of the same fit
+//! on the site's Earth-rate axis (issue 12; docs/long-runs.md, "The held-axis heading").
+//!
+//! The fusion frees the apparent axis (its latitude, rate and first length: what a gyro bias makes of
+//! the site's) so that no bias turns the heading; that freedom is worth its cost in noise while the
+//! data say little about the axis, but over hours the fusion trades it against the tilt walk and
+//! the heading's noise stops falling (noise only, `static`, 50 runs at 4 h: 17.6″ with the
+//! freedom, 10.6″ with the axis held). TRIAD on the same fit's apparent velocities at t/2 and t with
+//! the site's references holds the axis without that trade: a north gyro bias does not turn it, a
+//! vertical one turns it by ε_U·t/2, which the moored heading's trend removes ([`MooredHeading`],
+//! as for `trad`). So the answer's heading is the minimum-variance combination of the two, each
+//! weighed by its own noise σ (the bias specification's share, common to both, left out), and
+//! the level stays the fused answer's (the current specific force; the held pair's lags by the
+//! horizontal gyro drift over t/2). Early the held heading's σ is the larger and the fused heading
+//! is the answer; while the trend is refused (a turning ship) the held heading, which would carry
+//! ε_U·t/2, is not used, and the answer is the fused one to the bit.
+//!
+//! The two headings come from the same data, so their errors correlate; the σ reported is the
+//! weighted sum of the two σ (the combination's σ for perfectly correlated errors), which no
+//! correlation exceeds, root-sum-squared with the bias specification's share.
+
+use super::{Estimate, Solver};
+use crate::earth::Earth;
+use crate::identification::AxisSnapshot;
+use crate::limit::bias_sigma;
+use crate::mechanisation::Epoch;
+use nalgebra::{Matrix3, Rotation3, Vector3};
+
+use super::moored_heading::MooredHeading;
+
+/// The fused solver and the held-axis one on the same axis snapshots, their headings combined (see
+/// the module's text).
+pub struct HeldAxisHeading {
+    fused: Box<dyn Solver>,
+    held: MooredHeading,
+    earth: Earth,
+    /// rad/s and m/s², 1σ of the gyro and accelerometer biases per axis (their share of σ).
+    gyro: f64,
+    accel: f64,
+}
+
+impl HeldAxisHeading {
+    /// Combines `fused` (moored `pkf`) with `held` (the same fit's TRIAD at t/2 and t, its vertical
+    /// share removed), for a sensor of bias specification `gyro` (rad/s) and `accel` (m/s²) at
+    /// `earth`.
+    pub fn new(
+        fused: Box<dyn Solver>,
+        held: MooredHeading,
+        earth: Earth,
+        gyro: f64,
+        accel: f64,
+    ) -> Self {
+        HeldAxisHeading {
+            fused,
+            held,
+            earth,
+            gyro,
+            accel,
+        }
+    }
+}
+
+impl Solver for HeldAxisHeading {
+    fn name(&self) -> &'static str {
+        self.fused.name()
+    }
+
+    fn observe(&mut self, epoch: &Epoch, axes: Option<&[AxisSnapshot; 3]>) {
+        self.fused.observe(epoch, axes);
+        self.held.observe(epoch, axes);
+    }
+
+    fn solve(&self) -> Option<Estimate> {
+        let fused = self.fused.solve()?;
+        if !self.held.removes_trend() {
+            return Some(fused);
+        }
+        let Some(held) = self.held.solve() else {
+            return Some(fused);
+        };
+        // Both carry the bias specification's share at the same attitude (to the level's lag).
+        let bias = bias_sigma(&self.earth, self.gyro, self.accel, &fused.c_b_to_n)[2];
+        let (a, b) = (own(&fused, bias), own(&held, bias));
+        let weight = a * a / (a * a + b * b);
+        if !(weight.is_finite() && weight > 0.0) {
+            return Some(fused);
+        }
+        Some(combined(&fused, &held, weight, bias))
+    }
+}
+
+/// The heading's 1σ of `e` without the bias specification's share `bias` (rad).
+fn own(e: &Estimate, bias: f64) -> f64 {
+    (e.sigma[2] * e.sigma[2] - bias * bias).max(0.0).sqrt()
+}
+
+/// `fused` with its headings at t and t0 moved towards `held`'s by `weight` (0 = fused, 1 = held),
+/// each turned about its own frame's up so that pitch and roll stay `fused`'s; the heading's σ the
+/// weighted sum of the two own σ (without the bias share `bias`, rad), root-sum-squared with it.
+fn combined(fused: &Estimate, held: &Estimate, weight: f64, bias: f64) -> Estimate {
+    let about_up = |angle: f64| Rotation3::from_axis_angle(&Vector3::z_axis(), angle).into_inner();
+    let now = weight * turn_about_up(&held.c_b_to_n, &fused.c_b_to_n);
+    let start = weight * turn_about_up(&held.c_b_to_n0, &fused.c_b_to_n0);
+    let mut sigma = fused.sigma;
+    sigma[2] = ((1.0 - weight) * own(fused, bias) + weight * own(held, bias)).hypot(bias);
+    Estimate {
+        c_b_to_n: about_up(now) * fused.c_b_to_n,
+        c_b_to_n0: about_up(start) * fused.c_b_to_n0,
+        sigma,
+        ..*fused
+    }
+}
+
+/// The yaw of `to` less the yaw of `from` (both C_b^n; rad, wrapped to (−π, π]): the Euler yaws of
+/// [`crate::attitude::dcm_to_euler`], ψ = atan2(−C₀₁, C₁₁), differenced in one atan2.
+fn turn_about_up(to: &Matrix3<f64>, from: &Matrix3<f64>) -> f64 {
+    let (a, b) = (-to[(0, 1)], to[(1, 1)]);
+    let (c, d) = (-from[(0, 1)], from[(1, 1)]);
+    (a * d - b * c).atan2(b * d + a * c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::attitude::{dcm_to_euler, euler_to_dcm, wrap_pi};
+
+    fn estimate(yaw: f64, yaw0: f64, level: f64, sigma: f64) -> Estimate {
+        let c = |y: f64| euler_to_dcm(&Vector3::new(level, -level, y));
+        Estimate {
+            t: 100.0,
+            sample_t: 100.0,
+            c_b_to_n: c(yaw),
+            c_b_to_n0: c(yaw0),
+            sigma: Vector3::new(1e-5, 2e-5, sigma),
+        }
+    }
+
+    /// The headings at t and t0 move by the weight's share of the difference, the level stays the
+    /// fused one's, and the σ is the weighted sum of the own σ with the bias share added back.
+    #[test]
+    fn the_headings_move_by_the_weight_and_the_level_stays() {
+        let bias = 3e-4;
+        let own = |s: f64| s.hypot(bias);
+        let fused = estimate(0.3, 0.2, 1e-3, own(4e-5));
+        let mut held = estimate(0.3 + 1e-4, 0.2 - 2e-4, 1e-3, own(2e-5));
+        held.sigma.x = 9.0;
+        let c = combined(&fused, &held, 0.8, bias);
+        let (e, e0) = (dcm_to_euler(&c.c_b_to_n), dcm_to_euler(&c.c_b_to_n0));
+        assert!((e[2] - (0.3 + 0.8e-4)).abs() < 1e-12);
+        assert!((e0[2] - (0.2 - 1.6e-4)).abs() < 1e-12);
+        // The held pair's level 4e-3 rad (825″) off: the Euler yaws still move by the weight's share.
+        let lagging = estimate(0.3 + 1e-4, 0.2 - 2e-4, 5e-3, own(2e-5));
+        let yaw = dcm_to_euler(&combined(&fused, &lagging, 0.8, bias).c_b_to_n)[2];
+        assert!((yaw - (0.3 + 0.8e-4)).abs() < 1e-12, "{yaw}");
+        for (got, want) in [(e, &fused.c_b_to_n), (e0, &fused.c_b_to_n0)] {
+            let want = dcm_to_euler(want);
+            assert!((got.xy() - want.xy()).norm() < 1e-12);
+        }
+        assert_eq!(c.sigma.xy(), fused.sigma.xy());
+        assert!((c.sigma[2] - (0.2 * 4e-5 + 0.8 * 2e-5_f64).hypot(bias)).abs() < 1e-15);
+        // Weight 0 is the fused answer's heading.
+        let c = combined(&fused, &held, 0.0, bias);
+        assert!((dcm_to_euler(&c.c_b_to_n)[2] - 0.3).abs() < 1e-12);
+    }
+
+    /// Across ±π the headings combine along the short way.
+    #[test]
+    fn headings_either_side_of_pi_combine_the_short_way() {
+        let pi = std::f64::consts::PI;
+        let fused = estimate(pi - 1e-4, 0.0, 0.0, 1e-4);
+        let held = estimate(-pi + 1e-4, 0.0, 0.0, 1e-4);
+        let c = combined(&fused, &held, 0.5, 0.0);
+        assert!(wrap_pi(dcm_to_euler(&c.c_b_to_n)[2] - pi).abs() < 1e-12);
+    }
+}
