@@ -56,7 +56,7 @@ fn yaw_limit(sc: &Scenario, t: f64) -> (f64, f64, f64) {
 /// The default (moored, the walk's share following u(t), the held-axis heading combined) at 1 h is
 /// on the limit's bias within a fifth of ε·t/2 (ε = the 0.01 °/h specification: 3.6″), and at 4 h
 /// within 6 % of it: 54.9″ against 52.5″ and 57.4″ against 59.6″ measured (the fused heading alone:
-/// 57.5″ and 57.0″, the fusion's priors' shrinkage, `noise_free_pkf_without_the_walk_is_exact_over_four_hours`).
+/// 55.5″ and 56.2″, the fusion's priors' shrinkage, `noise_free_pkf_without_the_walk_is_exact_over_four_hours`).
 /// The free fit with the share held (`moored = false, follow_up = false`, stop 20's default)
 /// at 1 h within 1.1·|ε_U|·t of it (plus 5 %: eq. 24 is first order) and at 4 h within 8 % (56.1″).
 /// Pitch and roll within 3 % throughout. With the site's latitude and rate held the yaw was 146″
@@ -124,7 +124,7 @@ fn bias_only_pkf_holds_over_four_hours() {
 /// context whose sensor has no random walks, so the filters carry none), the fused heading (moored,
 /// `held_axis_heading = false`) and the free fit land on eq. 24's yaw limit within 0.2″ at 1 h and
 /// 4 h, for a vertical gyro bias alone and for the scenario's biases (measured at most 0.10″). With
-/// the walk states on (the real sensor's), the same noise-free data end up to 3″ off at 4 h
+/// the walk states on (the real sensor's), the same noise-free data end up to 3.2″ off at 4 h
 /// (5″ before the rate's prior was counted once): not a misfit but the fusion's priors (the bias
 /// specification's 1σ on the apparent axis's latitude, rate and first length), towards which the
 /// walk's freedom lets the estimate shrink. Widened tenfold (a temporary switch, docs/long-runs.md
@@ -422,11 +422,12 @@ fn shared_walk_heading_sigma(name: &str, bias_freedom: bool, times: &[f64]) -> V
 /// the floor is what one walk of the three axes leaves. With the freedom in the apparent axis that
 /// `pkf`'s fusion needs to hold the biases over hours, the same model's heading σ is the reference,
 /// and the fused heading's yaw std at 4 h (`held_axis_heading = false`; `follow_up`: the walk's
-/// share follows u(t)) is within 1.2× of it (measured 17.4″ against 19.2″). With the walk's share
+/// share follows u(t)) is within 1.2× of it (measured 13.9″ against 19.2″; 17.4″ in stop 22, before
+/// the rate's prior was counted once). With the walk's share
 /// on each axis held at the first epoch's (1 − u_i(0)², 0 for the axis then vertical, about a half
 /// after 4 h as gravity turns in b0) it was 27.1″. The default combines that heading with the
-/// held-axis one, which has no such freedom: its std is within 1.6× of the floor (measured 11.7″
-/// against 8.5″) and below the fused heading's.
+/// held-axis one, which has no such freedom: its std is within 1.6× of the shared-walk model
+/// without bias freedom (8.5″, eq. 25's floor 8.3″; measured 11.7″) and below the fused heading's.
 #[test]
 fn arw_only_pkf_heading_follows_the_shared_walk_model() {
     let times = [1800.0, HOUR, 4.0 * HOUR];

@@ -72,7 +72,8 @@ pub struct ShapePrior {
     /// Of the apparent latitude's offset δL about 0, rad ([`latitude_sigma`]); 0 holds it at 0.
     pub latitude: f64,
     /// Of the apparent Earth rate's relative offset η about 0 ([`rate_sigma`]), the prior of the
-    /// axis filters' rate columns; 0 holds it at 0 (and the fusion leaves those columns out).
+    /// axis filters' rate columns (each of the two carries √2 times it, so that together they carry
+    /// it once, `Model::p0_sigma`); 0 holds it at 0 (and the fusion leaves those columns out).
     pub rate: f64,
     /// Whether the base is moored (a bounded heading): the heading's trend then measures the vertical
     /// gyro bias ([`super::moored`]), a row of the fit on δL and η ([`AxisRow`]).

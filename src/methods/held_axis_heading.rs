@@ -11,13 +11,19 @@
 //! as for `trad`). So the answer's heading is the minimum-variance combination of the two, each
 //! weighed by its own noise σ (the bias specification's share, common to both, left out), and
 //! the level stays the fused answer's (the current specific force; the held pair's lags by the
-//! horizontal gyro drift over t/2). Early the held heading's σ is the larger and the fused heading
-//! is the answer; while the trend is refused (a turning ship) the held heading, which would carry
-//! ε_U·t/2, is not used, and the answer is the fused one to the bit.
+//! horizontal gyro drift over t/2). The combination is on once the held heading's trend is removed
+//! (from about 100 s on `static` and `sway`), early with a small weight (about 0.16 up to an hour).
+//! While that trend is refused (a turning ship) the held heading, which would carry ε_U·t/2, is not
+//! used, and the answer is the fused one to the bit. The fused heading's moored row has a gate of
+//! its own, the same test on its own answer's heading: at a turn both refuse (tested at 0.03 and
+//! 1 °/h), but a trend one of them accepts and the other refuses is possible.
 //!
 //! The two headings come from the same data, so their errors correlate; the σ reported is the
 //! weighted sum of the two σ (the combination's σ for perfectly correlated errors), which no
-//! correlation exceeds, root-sum-squared with the bias specification's share.
+//! correlation exceeds, root-sum-squared with the bias specification's share. The held heading's
+//! own σ (the unfused TRIAD's formal σ) is about twice its spread over runs at 4 h, and the fused
+//! one's follows its fusion's variance factor from run to run, so the weights under-use the held
+//! heading: alone it measured 0.98 × limit_rms at 4 h on `static`, the combination 1.06.
 
 use super::{Estimate, Solver};
 use crate::earth::Earth;
@@ -72,26 +78,50 @@ impl Solver for HeldAxisHeading {
 
     fn solve(&self) -> Option<Estimate> {
         let fused = self.fused.solve()?;
-        if !self.held.removes_trend() {
-            return Some(fused);
-        }
-        let Some(held) = self.held.solve() else {
-            return Some(fused);
-        };
-        // Both carry the bias specification's share at the same attitude (to the level's lag).
-        let bias = bias_sigma(&self.earth, self.gyro, self.accel, &fused.c_b_to_n)[2];
-        let (a, b) = (own(&fused, bias), own(&held, bias));
-        let weight = a * a / (a * a + b * b);
-        if !(weight.is_finite() && weight > 0.0) {
-            return Some(fused);
-        }
-        Some(combined(&fused, &held, weight, bias))
+        let held = self
+            .held
+            .removes_trend()
+            .then(|| self.held.solve())
+            .flatten();
+        Some(match held {
+            Some(held) => {
+                // Both carry the bias specification's share at the same attitude (to the level's lag).
+                let bias = bias_sigma(&self.earth, self.gyro, self.accel, &fused.c_b_to_n)[2];
+                weighed(fused, &held, bias)
+            }
+            None => fused,
+        })
     }
 }
 
-/// The heading's 1σ of `e` without the bias specification's share `bias` (rad).
+/// `fused` and `held` combined by the inverse variances of their own heading σ (without the bias
+/// share `bias`, rad): the held heading's weight is a²/(a² + b²), a and b the fused and held own σ.
+/// `fused` unchanged where either σ or the held attitude is not finite, or the combination is not.
+fn weighed(fused: Estimate, held: &Estimate, bias: f64) -> Estimate {
+    let finite = |m: &Matrix3<f64>| m.iter().all(|v| v.is_finite());
+    let (a, b) = (own(&fused, bias), own(held, bias));
+    let weight = a * a / (a * a + b * b);
+    let usable = a.is_finite() && b.is_finite() && weight.is_finite() && weight > 0.0;
+    if !(usable && finite(&held.c_b_to_n) && finite(&held.c_b_to_n0)) {
+        return fused;
+    }
+    let c = combined(&fused, held, weight, bias);
+    if finite(&c.c_b_to_n) && finite(&c.c_b_to_n0) && c.sigma.iter().all(|v| v.is_finite()) {
+        c
+    } else {
+        fused
+    }
+}
+
+/// The heading's 1σ of `e` without the bias specification's share `bias` (rad); NaN when `e`'s is
+/// not a number (`f64::max` would take it for 0).
 fn own(e: &Estimate, bias: f64) -> f64 {
-    (e.sigma[2] * e.sigma[2] - bias * bias).max(0.0).sqrt()
+    let s2 = e.sigma[2] * e.sigma[2] - bias * bias;
+    if s2.is_nan() {
+        f64::NAN
+    } else {
+        s2.max(0.0).sqrt()
+    }
 }
 
 /// `fused` with its headings at t and t0 moved towards `held`'s by `weight` (0 = fused, 1 = held),
@@ -161,6 +191,27 @@ mod tests {
         // Weight 0 is the fused answer's heading.
         let c = combined(&fused, &held, 0.0, bias);
         assert!((dcm_to_euler(&c.c_b_to_n)[2] - 0.3).abs() < 1e-12);
+    }
+
+    /// The heading with the smaller own σ gets the larger weight; a σ or an attitude that is not
+    /// a number leaves the fused answer as it is.
+    #[test]
+    fn the_smaller_sigma_weighs_more_and_nan_falls_back() {
+        let bias = 3e-4;
+        let fused = estimate(0.3, 0.2, 1e-3, 3e-5_f64.hypot(bias));
+        let held = estimate(0.3 + 1e-4, 0.2, 1e-3, 1e-5_f64.hypot(bias));
+        // Weight 9/10 on the held heading (σ 1e-5 against 3e-5).
+        let c = weighed(fused, &held, bias);
+        assert!((dcm_to_euler(&c.c_b_to_n)[2] - (0.3 + 0.9e-4)).abs() < 1e-12);
+        assert!((c.sigma[2] - (0.1 * 3e-5 + 0.9 * 1e-5_f64).hypot(bias)).abs() < 1e-15);
+        for bad in [f64::NAN, f64::INFINITY] {
+            let mut h = held;
+            h.sigma[2] = bad;
+            assert_eq!(weighed(fused, &h, bias), fused);
+            let mut h = held;
+            h.c_b_to_n[(0, 1)] = bad;
+            assert_eq!(weighed(fused, &h, bias), fused);
+        }
     }
 
     /// Across ±π the headings combine along the short way.

@@ -400,7 +400,7 @@ impl MethodConfig {
     }
 
     /// `solver` with the vertical gyro bias's share of its heading removed, for the methods that
-    /// hold the site's Earth-rate axis when `moored` (moored `pkf` fits the apparent axis instead);
+    /// hold the site's Earth-rate axis when `moored` (moored `pkf` fits the apparent axis, and its held-axis heading is wrapped in `PkfConfig::with_held_axis_heading`);
     /// unchanged where that share is not exact ([`drift_share`]) or without a gyro bias
     /// specification to judge the heading's trend by.
     fn moored_heading(&self, solver: Box<dyn Solver>, ctx: &Context) -> Box<dyn Solver> {

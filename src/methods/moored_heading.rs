@@ -1,6 +1,7 @@
 //! The vertical gyro bias's share of the heading, removed on a moored base, for the methods that hold
-//! the site's Earth-rate axis (`trad`, `rls`, `akf`, `oba`; issue 12, docs/long-runs.md, "The methods
-//! that hold the site's axis, on a moored base").
+//! the site's Earth-rate axis (`trad`, `rls`, `akf`, `oba`, and moored `pkf`'s held-axis heading,
+//! `methods::held_axis_heading`; issue 12, docs/long-runs.md, "The methods that hold the site's
+//! axis, on a moored base").
 //!
 //! A vertical gyro bias ε_U turns the computed body frame about up by ε_U·t; to first order it also
 //! tilts it about east by ε_U·ω_ie cos L·t²/2 (the commutator with the Earth's rotation), so the
@@ -102,9 +103,7 @@ impl MooredHeading {
             trend: None,
         }
     }
-}
 
-impl MooredHeading {
     /// Whether the heading's trend is being removed (it agrees with the bias specification); when
     /// not, the answer is the wrapped method's, which carries its share of ε_U·t.
     pub fn removes_trend(&self) -> bool {

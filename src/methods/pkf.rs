@@ -55,7 +55,9 @@ pub struct PkfConfig {
     /// takes as a row on the apparent axis's latitude and rate, with the column lengths of an
     /// apparent site (identification::moored, identification::fusion; docs/long-runs.md). An
     /// estimate inconsistent with the bias specification (a turning ship) is not used, and the
-    /// answer is then the one of `moored = false`. Set false for a base that may turn slowly.
+    /// answer is then the one of `moored = false` (with `held_axis_heading`, once its own gate on
+    /// the held heading's trend refuses too; at a turn both do). Set false for a base that may turn
+    /// slowly.
     pub moored: bool,
     /// With `moored`: the heading combines the fused one with TRIAD on the same fit at t/2 and t on
     /// the site's Earth-rate axis, its vertical gyro bias share removed by the heading's trend, each
@@ -141,8 +143,10 @@ impl PkfConfig {
             ctx.biases,
             ctx.start_s,
         );
-        let share = drift_share(Weighing::Triad(FirstVector::Half), Domain::Velocity)
-            .expect("TRIAD at t/2 and t has an exact share");
+        // TRIAD on the reconstructed velocities at t/2 and t: k = 1/2.
+        let Some(share) = drift_share(Weighing::Triad(FirstVector::Half), Domain::Velocity) else {
+            return fused;
+        };
         let held = MooredHeading::new(Box::new(held), ctx, share);
         Box::new(HeldAxisHeading::new(
             fused,
