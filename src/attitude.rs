@@ -182,6 +182,20 @@ pub fn wrap_pi(a: f64) -> f64 {
     }
 }
 
+/// The rotation about n's up by `angle` (rad, counter-clockwise): C_b^n left-multiplied by it keeps
+/// its pitch and roll and has its yaw increased by `angle`.
+pub fn about_up(angle: f64) -> Matrix3<f64> {
+    Rotation3::from_axis_angle(&Vector3::z_axis(), angle).into_inner()
+}
+
+/// The yaw of `to` less the yaw of `from` (both C_b^n; rad, wrapped to (−π, π]): the yaws of
+/// [`dcm_to_euler`], ψ = atan2(−C₀₁, C₁₁), differenced in one atan2.
+pub fn yaw_difference(to: &Matrix3<f64>, from: &Matrix3<f64>) -> f64 {
+    let (a, b) = (-to[(0, 1)], to[(1, 1)]);
+    let (c, d) = (-from[(0, 1)], from[(1, 1)]);
+    (a * d - b * c).atan2(b * d + a * c)
+}
+
 /// Euler-angle error of an estimate against truth, [pitch, roll, yaw] differences wrapped to ±π, rad.
 pub fn euler_error(estimate: &Matrix3<f64>, truth: &Matrix3<f64>) -> Euler {
     let d = dcm_to_euler(estimate) - dcm_to_euler(truth);

@@ -25,12 +25,13 @@
 //! one's follows its fusion's variance factor from run to run, so the weights under-use the held
 //! heading: alone it measured 0.98 × limit_rms at 4 h on `static`, the combination 1.06.
 
-use super::{Estimate, Solver};
+use super::{own_variance, Estimate, Solver};
+use crate::attitude::{about_up, yaw_difference};
 use crate::earth::Earth;
 use crate::identification::AxisSnapshot;
 use crate::limit::bias_sigma;
 use crate::mechanisation::Epoch;
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::Vector3;
 
 use super::moored_heading::MooredHeading;
 
@@ -96,57 +97,39 @@ impl Solver for HeldAxisHeading {
 
 /// `fused` and `held` combined by the inverse variances of their own heading σ (without the bias
 /// share `bias`, rad): the held heading's weight is a²/(a² + b²), a and b the fused and held own σ.
-/// `fused` unchanged where either σ or the held attitude is not finite, or the combination is not.
+/// `fused` unchanged where either σ or either attitude is not finite.
 fn weighed(fused: Estimate, held: &Estimate, bias: f64) -> Estimate {
-    let finite = |m: &Matrix3<f64>| m.iter().all(|v| v.is_finite());
-    let (a, b) = (own(&fused, bias), own(held, bias));
+    let finite = |e: &Estimate| {
+        e.c_b_to_n
+            .iter()
+            .chain(e.c_b_to_n0.iter())
+            .all(|v| v.is_finite())
+    };
+    let own = |e: &Estimate| own_variance(&e.sigma, &Vector3::new(0.0, 0.0, bias))[2].sqrt();
+    let (a, b) = (own(&fused), own(held));
     let weight = a * a / (a * a + b * b);
     let usable = a.is_finite() && b.is_finite() && weight.is_finite() && weight > 0.0;
-    if !(usable && finite(&held.c_b_to_n) && finite(&held.c_b_to_n0)) {
+    if !(usable && finite(&fused) && finite(held)) {
         return fused;
     }
-    let c = combined(&fused, held, weight, bias);
-    if finite(&c.c_b_to_n) && finite(&c.c_b_to_n0) && c.sigma.iter().all(|v| v.is_finite()) {
-        c
-    } else {
-        fused
-    }
-}
-
-/// The heading's 1σ of `e` without the bias specification's share `bias` (rad); NaN when `e`'s is
-/// not a number (`f64::max` would take it for 0).
-fn own(e: &Estimate, bias: f64) -> f64 {
-    let s2 = e.sigma[2] * e.sigma[2] - bias * bias;
-    if s2.is_nan() {
-        f64::NAN
-    } else {
-        s2.max(0.0).sqrt()
-    }
+    combined(&fused, held, weight, [a, b], bias)
 }
 
 /// `fused` with its headings at t and t0 moved towards `held`'s by `weight` (0 = fused, 1 = held),
 /// each turned about its own frame's up so that pitch and roll stay `fused`'s; the heading's σ the
-/// weighted sum of the two own σ (without the bias share `bias`, rad), root-sum-squared with it.
-fn combined(fused: &Estimate, held: &Estimate, weight: f64, bias: f64) -> Estimate {
-    let about_up = |angle: f64| Rotation3::from_axis_angle(&Vector3::z_axis(), angle).into_inner();
-    let now = weight * turn_about_up(&held.c_b_to_n, &fused.c_b_to_n);
-    let start = weight * turn_about_up(&held.c_b_to_n0, &fused.c_b_to_n0);
+/// weighted sum of the two own σ `own` (fused, held; without the bias share `bias`, rad),
+/// root-sum-squared with it.
+fn combined(fused: &Estimate, held: &Estimate, weight: f64, own: [f64; 2], bias: f64) -> Estimate {
+    let now = weight * yaw_difference(&held.c_b_to_n, &fused.c_b_to_n);
+    let start = weight * yaw_difference(&held.c_b_to_n0, &fused.c_b_to_n0);
     let mut sigma = fused.sigma;
-    sigma[2] = ((1.0 - weight) * own(fused, bias) + weight * own(held, bias)).hypot(bias);
+    sigma[2] = ((1.0 - weight) * own[0] + weight * own[1]).hypot(bias);
     Estimate {
         c_b_to_n: about_up(now) * fused.c_b_to_n,
         c_b_to_n0: about_up(start) * fused.c_b_to_n0,
         sigma,
         ..*fused
     }
-}
-
-/// The yaw of `to` less the yaw of `from` (both C_b^n; rad, wrapped to (−π, π]): the Euler yaws of
-/// [`crate::attitude::dcm_to_euler`], ψ = atan2(−C₀₁, C₁₁), differenced in one atan2.
-fn turn_about_up(to: &Matrix3<f64>, from: &Matrix3<f64>) -> f64 {
-    let (a, b) = (-to[(0, 1)], to[(1, 1)]);
-    let (c, d) = (-from[(0, 1)], from[(1, 1)]);
-    (a * d - b * c).atan2(b * d + a * c)
 }
 
 #[cfg(test)]
@@ -174,13 +157,13 @@ mod tests {
         let fused = estimate(0.3, 0.2, 1e-3, own(4e-5));
         let mut held = estimate(0.3 + 1e-4, 0.2 - 2e-4, 1e-3, own(2e-5));
         held.sigma.x = 9.0;
-        let c = combined(&fused, &held, 0.8, bias);
+        let c = combined(&fused, &held, 0.8, [4e-5, 2e-5], bias);
         let (e, e0) = (dcm_to_euler(&c.c_b_to_n), dcm_to_euler(&c.c_b_to_n0));
         assert!((e[2] - (0.3 + 0.8e-4)).abs() < 1e-12);
         assert!((e0[2] - (0.2 - 1.6e-4)).abs() < 1e-12);
         // The held pair's level 4e-3 rad (825″) off: the Euler yaws still move by the weight's share.
         let lagging = estimate(0.3 + 1e-4, 0.2 - 2e-4, 5e-3, own(2e-5));
-        let yaw = dcm_to_euler(&combined(&fused, &lagging, 0.8, bias).c_b_to_n)[2];
+        let yaw = dcm_to_euler(&combined(&fused, &lagging, 0.8, [4e-5, 2e-5], bias).c_b_to_n)[2];
         assert!((yaw - (0.3 + 0.8e-4)).abs() < 1e-12, "{yaw}");
         for (got, want) in [(e, &fused.c_b_to_n), (e0, &fused.c_b_to_n0)] {
             let want = dcm_to_euler(want);
@@ -189,7 +172,7 @@ mod tests {
         assert_eq!(c.sigma.xy(), fused.sigma.xy());
         assert!((c.sigma[2] - (0.2 * 4e-5 + 0.8 * 2e-5_f64).hypot(bias)).abs() < 1e-15);
         // Weight 0 is the fused answer's heading.
-        let c = combined(&fused, &held, 0.0, bias);
+        let c = combined(&fused, &held, 0.0, [4e-5, 2e-5], bias);
         assert!((dcm_to_euler(&c.c_b_to_n)[2] - 0.3).abs() < 1e-12);
     }
 
@@ -220,7 +203,7 @@ mod tests {
         let pi = std::f64::consts::PI;
         let fused = estimate(pi - 1e-4, 0.0, 0.0, 1e-4);
         let held = estimate(-pi + 1e-4, 0.0, 0.0, 1e-4);
-        let c = combined(&fused, &held, 0.5, 0.0);
+        let c = combined(&fused, &held, 0.5, [1e-4, 1e-4], 0.0);
         assert!(wrap_pi(dcm_to_euler(&c.c_b_to_n)[2] - pi).abs() < 1e-12);
     }
 }

@@ -489,6 +489,20 @@ pub(crate) fn with_bias_share(
     estimate
 }
 
+/// The variance per angle (rad²) of σ `sigma` less the bias specification's share `bias` (the
+/// inverse of [`with_bias_share`]): at least 0, NaN where `sigma` is not a number (`f64::max`
+/// alone would take it for 0).
+pub(crate) fn own_variance(sigma: &Vector3<f64>, bias: &Vector3<f64>) -> Vector3<f64> {
+    sigma.zip_map(bias, |s, b| {
+        let v = s * s - b * b;
+        if v.is_nan() {
+            v
+        } else {
+            v.max(0.0)
+        }
+    })
+}
+
 /// The white-noise floor at time t, rad: for pitch and roll the tilt random walk observed in the
 /// accelerometers' white noise ([`crate::limit::level_floor`], VRW/(g√t) early, √(ARW·VRW/g) from
 /// a few VRW/(g·ARW) on), for the heading ARW/(ω_ie cos L √t) (eq. 25).

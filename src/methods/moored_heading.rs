@@ -23,13 +23,14 @@
 //! inconsistent with the bias specification (a turning ship) is not used: the answer is then the
 //! wrapped method's, unchanged.
 
-use super::{Context, Estimate, Solver};
+use super::{own_variance, Context, Estimate, Solver};
+use crate::attitude::about_up;
 use crate::earth::Earth;
 use crate::identification::moored::{HeadingDrift, VerticalBias};
 use crate::identification::{AxisSnapshot, Domain, FirstVector};
 use crate::limit::bias_sigma;
 use crate::mechanisation::Epoch;
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Matrix3, Rotation3};
 
 /// s, how often ε̂_U is refreshed from the wrapped method's answer (the heading is sampled as often).
 const REFRESH_S: f64 = 1.0;
@@ -133,7 +134,7 @@ impl Solver for MooredHeading {
             // the own σ of `trad` and `oba` is the white-noise floor, at least its change since
             // half its time.
             let bias = bias_sigma(&self.earth, self.gyro, self.accel, &answer.c_b_to_n);
-            let own = answer.sigma.zip_map(&bias, |s, b| (s * s - b * b).max(0.0));
+            let own = own_variance(&answer.sigma, &bias);
             let cov = Matrix3::from_diagonal(&own.add_scalar(change * change / 3.0));
             self.drift.offer_reference(epoch.t, &c_i0_to_b0, &cov);
         }
@@ -214,7 +215,6 @@ fn posterior(b: &VerticalBias, gyro: f64) -> (f64, f64) {
 /// ε_U·t is what the correction at t accounts for. Both turn about their own frame's up, so pitch and
 /// roll stay as they were.
 fn corrected(estimate: &Estimate, now: f64, start: f64, sigma: f64) -> Estimate {
-    let about_up = |angle: f64| Rotation3::from_axis_angle(&Vector3::z_axis(), angle).into_inner();
     let mut s = estimate.sigma;
     s[2] = s[2].hypot(sigma);
     Estimate {
@@ -230,6 +230,7 @@ mod tests {
     use super::*;
     use crate::attitude::dcm_to_euler;
     use crate::earth::DEG;
+    use nalgebra::Vector3;
 
     #[test]
     fn the_correction_turns_each_heading_alone() {
@@ -289,7 +290,7 @@ mod tests {
     #[test]
     fn the_answer_is_judged_once_per_doubling_of_its_time() {
         let mut s = Settling::default();
-        let turn = |a: f64| Rotation3::from_axis_angle(&Vector3::z_axis(), a).into_inner();
+        let turn = about_up;
         assert_eq!(s.change(10.0, &turn(0.0)), None);
         assert_eq!(s.change(19.0, &turn(0.1)), None);
         let c = s.change(20.0, &turn(0.01)).unwrap();
