@@ -182,10 +182,18 @@ pub fn wrap_pi(a: f64) -> f64 {
     }
 }
 
-/// The rotation about n's up by `angle` (rad, counter-clockwise): C_b^n left-multiplied by it keeps
-/// its pitch and roll and has its yaw increased by `angle`.
-pub fn about_up(angle: f64) -> Matrix3<f64> {
-    Rotation3::from_axis_angle(&Vector3::z_axis(), angle).into_inner()
+/// `c_b_to_n` turned about n's up by `angle` (rad, counter-clockwise): the rotation about up
+/// times it, which keeps its pitch and roll and increases its yaw by `angle`. Only the first two
+/// rows change (the rotation's third row is up's).
+pub fn turned_about_up(angle: f64, c_b_to_n: &Matrix3<f64>) -> Matrix3<f64> {
+    let (s, c) = angle.sin_cos();
+    let mut turned = *c_b_to_n;
+    for j in 0..3 {
+        let (x, y) = (c_b_to_n[(0, j)], c_b_to_n[(1, j)]);
+        turned[(0, j)] = c * x - s * y;
+        turned[(1, j)] = s * x + c * y;
+    }
+    turned
 }
 
 /// The yaw of `to` less the yaw of `from` (both C_b^n; rad, wrapped to (−π, π]): the yaws of
@@ -313,6 +321,22 @@ mod tests {
             &Vector3::new(ned.roll_deg, ned.pitch_deg, ned.heading_deg).map(f64::to_radians),
         );
         assert!((q.to_rotation_matrix().matrix() - c).norm() < 1e-12);
+    }
+
+    /// The turn is the rotation about up times the matrix: pitch and roll kept, yaw moved by the
+    /// angle, and `yaw_difference` tells the angle back.
+    #[test]
+    fn a_turn_about_up_moves_the_yaw_alone() {
+        let c = euler_to_dcm(&Vector3::new(10.0 * DEG, -20.0 * DEG, 170.0 * DEG));
+        for angle in [0.0, 1e-9, 0.3, -2.0, 20.0 * DEG] {
+            let turned = turned_about_up(angle, &c);
+            let want = Rotation3::from_axis_angle(&Vector3::z_axis(), angle).into_inner() * c;
+            assert!((turned - want).norm() < 1e-15, "{angle}");
+            let (a, b) = (dcm_to_euler(&turned), dcm_to_euler(&c));
+            assert!((a.xy() - b.xy()).norm() < 1e-14);
+            assert!((wrap_pi(a[2] - b[2]) - angle).abs() < 1e-14);
+            assert!((yaw_difference(&turned, &c) - angle).abs() < 1e-14);
+        }
     }
 
     #[test]

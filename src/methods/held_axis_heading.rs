@@ -25,13 +25,11 @@
 //! one's follows its fusion's variance factor from run to run, so the weights under-use the held
 //! heading: alone it measured 0.98 × limit_rms at 4 h on `static`, the combination 1.06.
 
-use super::{own_variance, Estimate, Solver};
-use crate::attitude::{about_up, yaw_difference};
+use super::{with_bias_share, Estimate, SensorBiases, Solver};
+use crate::attitude::{turned_about_up, yaw_difference};
 use crate::earth::Earth;
 use crate::identification::AxisSnapshot;
-use crate::limit::bias_sigma;
 use crate::mechanisation::Epoch;
-use nalgebra::Vector3;
 
 use super::moored_heading::MooredHeading;
 
@@ -41,28 +39,24 @@ pub struct HeldAxisHeading {
     fused: Box<dyn Solver>,
     held: MooredHeading,
     earth: Earth,
-    /// rad/s and m/s², 1σ of the gyro and accelerometer biases per axis (their share of σ).
-    gyro: f64,
-    accel: f64,
+    /// The bias specification, whose share of σ is added once, to the combination.
+    biases: SensorBiases,
 }
 
 impl HeldAxisHeading {
     /// Combines `fused` (moored `pkf`) with `held` (the same fit's TRIAD at t/2 and t, its vertical
-    /// share removed), for a sensor of bias specification `gyro` (rad/s) and `accel` (m/s²) at
-    /// `earth`.
+    /// share removed), for a sensor of bias specification `biases` at `earth`.
     pub fn new(
         fused: Box<dyn Solver>,
         held: MooredHeading,
         earth: Earth,
-        gyro: f64,
-        accel: f64,
+        biases: SensorBiases,
     ) -> Self {
         HeldAxisHeading {
             fused,
             held,
             earth,
-            gyro,
-            accel,
+            biases,
         }
     }
 }
@@ -77,56 +71,58 @@ impl Solver for HeldAxisHeading {
         self.held.observe(epoch, axes);
     }
 
+    /// The combination with the bias specification's share at its attitude.
     fn solve(&self) -> Option<Estimate> {
-        let fused = self.fused.solve()?;
+        let own = self.solve_own()?;
+        Some(with_bias_share(own, &self.earth, &self.biases))
+    }
+
+    /// The fused and the held answers' own estimates (both without the bias share, which is
+    /// common to both) combined, or the fused one alone while the held heading's trend is refused.
+    fn solve_own(&self) -> Option<Estimate> {
+        let fused = self.fused.solve_own()?;
         let held = self
             .held
             .removes_trend()
-            .then(|| self.held.solve())
+            .then(|| self.held.solve_own())
             .flatten();
         Some(match held {
-            Some(held) => {
-                // Both carry the bias specification's share at the same attitude (to the level's lag).
-                let bias = bias_sigma(&self.earth, self.gyro, self.accel, &fused.c_b_to_n)[2];
-                weighed(fused, &held, bias)
-            }
+            Some(held) => weighed(fused, &held),
             None => fused,
         })
     }
 }
 
-/// `fused` and `held` combined by the inverse variances of their own heading σ (without the bias
-/// share `bias`, rad): the held heading's weight is a²/(a² + b²), a and b the fused and held own σ.
-/// `fused` unchanged where either σ or either attitude is not finite.
-fn weighed(fused: Estimate, held: &Estimate, bias: f64) -> Estimate {
+/// `fused` and `held` (own estimates: σ without the bias share) combined by the inverse
+/// variances of their heading σ: the held heading's weight is a²/(a² + b²), a and b the fused and
+/// held σ. `fused` unchanged where either σ or either attitude is not finite.
+fn weighed(fused: Estimate, held: &Estimate) -> Estimate {
     let finite = |e: &Estimate| {
         e.c_b_to_n
             .iter()
             .chain(e.c_b_to_n0.iter())
             .all(|v| v.is_finite())
     };
-    let own = |e: &Estimate| own_variance(&e.sigma, &Vector3::new(0.0, 0.0, bias))[2].sqrt();
-    let (a, b) = (own(&fused), own(held));
+    let (a, b) = (fused.sigma[2], held.sigma[2]);
     let weight = a * a / (a * a + b * b);
     let usable = a.is_finite() && b.is_finite() && weight.is_finite() && weight > 0.0;
     if !(usable && finite(&fused) && finite(held)) {
         return fused;
     }
-    combined(&fused, held, weight, [a, b], bias)
+    combined(&fused, held, weight)
 }
 
 /// `fused` with its headings at t and t0 moved towards `held`'s by `weight` (0 = fused, 1 = held),
 /// each turned about its own frame's up so that pitch and roll stay `fused`'s; the heading's σ the
-/// weighted sum of the two own σ `own` (fused, held; without the bias share `bias`, rad),
-/// root-sum-squared with it.
-fn combined(fused: &Estimate, held: &Estimate, weight: f64, own: [f64; 2], bias: f64) -> Estimate {
+/// weighted sum of the two (own) σ.
+fn combined(fused: &Estimate, held: &Estimate, weight: f64) -> Estimate {
     let now = weight * yaw_difference(&held.c_b_to_n, &fused.c_b_to_n);
     let start = weight * yaw_difference(&held.c_b_to_n0, &fused.c_b_to_n0);
     let mut sigma = fused.sigma;
-    sigma[2] = ((1.0 - weight) * own[0] + weight * own[1]).hypot(bias);
+    sigma[2] = (1.0 - weight) * fused.sigma[2] + weight * held.sigma[2];
     Estimate {
-        c_b_to_n: about_up(now) * fused.c_b_to_n,
-        c_b_to_n0: about_up(start) * fused.c_b_to_n0,
+        c_b_to_n: turned_about_up(now, &fused.c_b_to_n),
+        c_b_to_n0: turned_about_up(start, &fused.c_b_to_n0),
         sigma,
         ..*fused
     }
@@ -136,6 +132,7 @@ fn combined(fused: &Estimate, held: &Estimate, weight: f64, own: [f64; 2], bias:
 mod tests {
     use super::*;
     use crate::attitude::{dcm_to_euler, euler_to_dcm, wrap_pi};
+    use nalgebra::Vector3;
 
     fn estimate(yaw: f64, yaw0: f64, level: f64, sigma: f64) -> Estimate {
         let c = |y: f64| euler_to_dcm(&Vector3::new(level, -level, y));
@@ -149,51 +146,48 @@ mod tests {
     }
 
     /// The headings at t and t0 move by the weight's share of the difference, the level stays the
-    /// fused one's, and the σ is the weighted sum of the own σ with the bias share added back.
+    /// fused one's, and the σ is the weighted sum of the two σ.
     #[test]
     fn the_headings_move_by_the_weight_and_the_level_stays() {
-        let bias = 3e-4;
-        let own = |s: f64| s.hypot(bias);
-        let fused = estimate(0.3, 0.2, 1e-3, own(4e-5));
-        let mut held = estimate(0.3 + 1e-4, 0.2 - 2e-4, 1e-3, own(2e-5));
+        let fused = estimate(0.3, 0.2, 1e-3, 4e-5);
+        let mut held = estimate(0.3 + 1e-4, 0.2 - 2e-4, 1e-3, 2e-5);
         held.sigma.x = 9.0;
-        let c = combined(&fused, &held, 0.8, [4e-5, 2e-5], bias);
+        let c = combined(&fused, &held, 0.8);
         let (e, e0) = (dcm_to_euler(&c.c_b_to_n), dcm_to_euler(&c.c_b_to_n0));
         assert!((e[2] - (0.3 + 0.8e-4)).abs() < 1e-12);
         assert!((e0[2] - (0.2 - 1.6e-4)).abs() < 1e-12);
         // The held pair's level 4e-3 rad (825″) off: the Euler yaws still move by the weight's share.
-        let lagging = estimate(0.3 + 1e-4, 0.2 - 2e-4, 5e-3, own(2e-5));
-        let yaw = dcm_to_euler(&combined(&fused, &lagging, 0.8, [4e-5, 2e-5], bias).c_b_to_n)[2];
+        let lagging = estimate(0.3 + 1e-4, 0.2 - 2e-4, 5e-3, 2e-5);
+        let yaw = dcm_to_euler(&combined(&fused, &lagging, 0.8).c_b_to_n)[2];
         assert!((yaw - (0.3 + 0.8e-4)).abs() < 1e-12, "{yaw}");
         for (got, want) in [(e, &fused.c_b_to_n), (e0, &fused.c_b_to_n0)] {
             let want = dcm_to_euler(want);
             assert!((got.xy() - want.xy()).norm() < 1e-12);
         }
         assert_eq!(c.sigma.xy(), fused.sigma.xy());
-        assert!((c.sigma[2] - (0.2 * 4e-5 + 0.8 * 2e-5_f64).hypot(bias)).abs() < 1e-15);
+        assert!((c.sigma[2] - (0.2 * 4e-5 + 0.8 * 2e-5)).abs() < 1e-18);
         // Weight 0 is the fused answer's heading.
-        let c = combined(&fused, &held, 0.0, [4e-5, 2e-5], bias);
+        let c = combined(&fused, &held, 0.0);
         assert!((dcm_to_euler(&c.c_b_to_n)[2] - 0.3).abs() < 1e-12);
     }
 
-    /// The heading with the smaller own σ gets the larger weight; a σ or an attitude that is not
-    /// a number leaves the fused answer as it is.
+    /// The heading with the smaller σ gets the larger weight; a σ or an attitude that is not a
+    /// number leaves the fused answer as it is.
     #[test]
     fn the_smaller_sigma_weighs_more_and_nan_falls_back() {
-        let bias = 3e-4;
-        let fused = estimate(0.3, 0.2, 1e-3, 3e-5_f64.hypot(bias));
-        let held = estimate(0.3 + 1e-4, 0.2, 1e-3, 1e-5_f64.hypot(bias));
+        let fused = estimate(0.3, 0.2, 1e-3, 3e-5);
+        let held = estimate(0.3 + 1e-4, 0.2, 1e-3, 1e-5);
         // Weight 9/10 on the held heading (σ 1e-5 against 3e-5).
-        let c = weighed(fused, &held, bias);
+        let c = weighed(fused, &held);
         assert!((dcm_to_euler(&c.c_b_to_n)[2] - (0.3 + 0.9e-4)).abs() < 1e-12);
-        assert!((c.sigma[2] - (0.1 * 3e-5 + 0.9 * 1e-5_f64).hypot(bias)).abs() < 1e-15);
+        assert!((c.sigma[2] - (0.1 * 3e-5 + 0.9 * 1e-5)).abs() < 1e-18);
         for bad in [f64::NAN, f64::INFINITY] {
             let mut h = held;
             h.sigma[2] = bad;
-            assert_eq!(weighed(fused, &h, bias), fused);
+            assert_eq!(weighed(fused, &h), fused);
             let mut h = held;
             h.c_b_to_n[(0, 1)] = bad;
-            assert_eq!(weighed(fused, &h, bias), fused);
+            assert_eq!(weighed(fused, &h), fused);
         }
     }
 
@@ -203,7 +197,7 @@ mod tests {
         let pi = std::f64::consts::PI;
         let fused = estimate(pi - 1e-4, 0.0, 0.0, 1e-4);
         let held = estimate(-pi + 1e-4, 0.0, 0.0, 1e-4);
-        let c = combined(&fused, &held, 0.5, [1e-4, 1e-4], 0.0);
+        let c = combined(&fused, &held, 0.5);
         assert!(wrap_pi(dcm_to_euler(&c.c_b_to_n)[2] - pi).abs() < 1e-12);
     }
 }

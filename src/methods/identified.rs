@@ -214,6 +214,11 @@ impl Solver for Identified {
     /// measurement updates the data add nothing to the fit, so the rotation between the two
     /// inertial frames is held, and only the gyros' attitude moves on.
     fn solve(&self) -> Option<Estimate> {
+        let estimate = self.solve_own()?;
+        Some(with_bias_share(estimate, &self.earth, &self.biases))
+    }
+
+    fn solve_own(&self) -> Option<Estimate> {
         let (epoch, axes) = (self.epoch.as_ref()?, self.axes.as_ref()?);
         if epoch.t < self.start_s {
             return None;
@@ -221,8 +226,7 @@ impl Solver for Identified {
         let (c_b0_to_i0, sigma) = (*self
             .solved
             .get_or_init(|| self.solve_at(axes, self.update_t)))?;
-        let estimate = estimate_from(&self.earth, epoch, &c_b0_to_i0, sigma);
-        Some(with_bias_share(estimate, &self.earth, &self.biases))
+        Some(estimate_from(&self.earth, epoch, &c_b0_to_i0, sigma))
     }
 }
 

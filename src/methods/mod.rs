@@ -75,6 +75,10 @@ pub trait Solver: Send {
     fn observe(&mut self, epoch: &Epoch, axes: Option<&[AxisSnapshot; 3]>);
     /// Solves the attitude at the latest epoch; `None` before the start time or if degenerate.
     fn solve(&self) -> Option<Estimate>;
+    /// [`solve`](Solver::solve)'s estimate with its own σ alone: without the bias specification's
+    /// share ([`with_bias_share`]), for a solver that weighs answers by their own σ and adds
+    /// that share once.
+    fn solve_own(&self) -> Option<Estimate>;
 }
 
 /// Stage 2: one b0 axis's parameter identification. Independent of the other two axes.
@@ -487,20 +491,6 @@ pub(crate) fn with_bias_share(
     // The root-sum-square: the values are angles, far from overflow, so without `hypot`'s cost.
     estimate.sigma = estimate.sigma.zip_map(&bias, |a, b| (a * a + b * b).sqrt());
     estimate
-}
-
-/// The variance per angle (rad²) of σ `sigma` less the bias specification's share `bias` (the
-/// inverse of [`with_bias_share`]): at least 0, NaN where `sigma` is not a number (`f64::max`
-/// alone would take it for 0).
-pub(crate) fn own_variance(sigma: &Vector3<f64>, bias: &Vector3<f64>) -> Vector3<f64> {
-    sigma.zip_map(bias, |s, b| {
-        let v = s * s - b * b;
-        if v.is_nan() {
-            v
-        } else {
-            v.max(0.0)
-        }
-    })
 }
 
 /// The white-noise floor at time t, rad: for pitch and roll the tilt random walk observed in the

@@ -23,12 +23,11 @@
 //! inconsistent with the bias specification (a turning ship) is not used: the answer is then the
 //! wrapped method's, unchanged.
 
-use super::{own_variance, Context, Estimate, Solver};
-use crate::attitude::about_up;
+use super::{Context, Estimate, Solver};
+use crate::attitude::turned_about_up;
 use crate::earth::Earth;
 use crate::identification::moored::{HeadingDrift, VerticalBias};
 use crate::identification::{AxisSnapshot, Domain, FirstVector};
-use crate::limit::bias_sigma;
 use crate::mechanisation::Epoch;
 use nalgebra::{Matrix3, Rotation3};
 
@@ -74,9 +73,8 @@ pub struct MooredHeading {
     earth: Earth,
     /// k of [`drift_share`].
     share: f64,
-    /// rad/s and m/s², 1σ of the gyro (the trend's prior) and accelerometer biases per axis.
+    /// rad/s, 1σ of the gyro biases per axis (the trend's prior).
     gyro: f64,
-    accel: f64,
     drift: HeadingDrift,
     /// How far the answer still moves, for the heading's reference.
     settling: Settling,
@@ -97,7 +95,6 @@ impl MooredHeading {
             earth: ctx.earth,
             share,
             gyro,
-            accel,
             drift: HeadingDrift::new(ctx.earth, ctx.noise.arw, gyro, accel),
             settling: Settling::default(),
             next_t: 0.0,
@@ -109,6 +106,19 @@ impl MooredHeading {
     /// not, the answer is the wrapped method's, which carries its share of ε_U·t.
     pub fn removes_trend(&self) -> bool {
         self.trend.is_some()
+    }
+
+    /// `estimate` with the heading's trend removed (its share k at t and 1 − k at t0), and the
+    /// trend's σ at t root-sum-squared to the heading's; unchanged while no trend is removed.
+    fn correct(&self, estimate: Estimate) -> Estimate {
+        match self.trend {
+            Some((rate, sigma)) => {
+                let drift = rate * estimate.t;
+                let (k, t) = (self.share, estimate.t);
+                corrected(&estimate, k * drift, (1.0 - k) * drift, k * sigma * t)
+            }
+            None => estimate,
+        }
     }
 }
 
@@ -124,17 +134,16 @@ impl Solver for MooredHeading {
             return;
         }
         self.next_t = epoch.t + REFRESH_S;
-        let Some(answer) = self.inner.solve() else {
+        let Some(answer) = self.inner.solve_own() else {
             return;
         };
         let c_i0_to_b0 = (self.earth.c_e_to_n().transpose() * answer.c_b_to_n0).transpose();
         if let Some(change) = self.settling.change(epoch.t, &c_i0_to_b0) {
-            // How far the answer may still move: its own σ per angle (in n; the bias
-            // specification's share is a fixed offset the answer keeps, not a movement) and, since
+            // How far the answer may still move: its own σ per angle (in n; without the bias
+            // specification's share, a fixed offset the answer keeps, not a movement) and, since
             // the own σ of `trad` and `oba` is the white-noise floor, at least its change since
             // half its time.
-            let bias = bias_sigma(&self.earth, self.gyro, self.accel, &answer.c_b_to_n);
-            let own = own_variance(&answer.sigma, &bias);
+            let own = answer.sigma.component_mul(&answer.sigma);
             let cov = Matrix3::from_diagonal(&own.add_scalar(change * change / 3.0));
             self.drift.offer_reference(epoch.t, &c_i0_to_b0, &cov);
         }
@@ -146,15 +155,11 @@ impl Solver for MooredHeading {
     }
 
     fn solve(&self) -> Option<Estimate> {
-        let estimate = self.inner.solve()?;
-        Some(match self.trend {
-            Some((rate, sigma)) => {
-                let drift = rate * estimate.t;
-                let (k, t) = (self.share, estimate.t);
-                corrected(&estimate, k * drift, (1.0 - k) * drift, k * sigma * t)
-            }
-            None => estimate,
-        })
+        Some(self.correct(self.inner.solve()?))
+    }
+
+    fn solve_own(&self) -> Option<Estimate> {
+        Some(self.correct(self.inner.solve_own()?))
     }
 }
 
@@ -218,8 +223,8 @@ fn corrected(estimate: &Estimate, now: f64, start: f64, sigma: f64) -> Estimate 
     let mut s = estimate.sigma;
     s[2] = s[2].hypot(sigma);
     Estimate {
-        c_b_to_n: about_up(-now) * estimate.c_b_to_n,
-        c_b_to_n0: about_up(start) * estimate.c_b_to_n0,
+        c_b_to_n: turned_about_up(-now, &estimate.c_b_to_n),
+        c_b_to_n0: turned_about_up(start, &estimate.c_b_to_n0),
         sigma: s,
         ..*estimate
     }
@@ -290,7 +295,7 @@ mod tests {
     #[test]
     fn the_answer_is_judged_once_per_doubling_of_its_time() {
         let mut s = Settling::default();
-        let turn = about_up;
+        let turn = |angle| turned_about_up(angle, &Matrix3::identity());
         assert_eq!(s.change(10.0, &turn(0.0)), None);
         assert_eq!(s.change(19.0, &turn(0.1)), None);
         let c = s.change(20.0, &turn(0.01)).unwrap();

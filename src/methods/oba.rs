@@ -113,6 +113,11 @@ impl Solver for Oba {
     }
 
     fn solve(&self) -> Option<Estimate> {
+        let estimate = self.solve_own()?;
+        Some(with_bias_share(estimate, &self.earth, &self.biases))
+    }
+
+    fn solve_own(&self) -> Option<Estimate> {
         let epoch = self.latest?;
         if epoch.t < self.start_s {
             return None;
@@ -127,13 +132,12 @@ impl Solver for Oba {
         let v = eig.eigenvectors.column(imin);
         let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(v[0], v[1], v[2], v[3]));
         let c = q.to_rotation_matrix().into_inner();
-        let estimate = estimate_from(
+        Some(estimate_from(
             &self.earth,
             &epoch,
             &c,
             noise_floor(&self.earth, &self.noise, epoch.t),
-        );
-        Some(with_bias_share(estimate, &self.earth, &self.biases))
+        ))
     }
 }
 

@@ -148,13 +148,7 @@ impl PkfConfig {
             return fused;
         };
         let held = MooredHeading::new(Box::new(held), ctx, share);
-        Box::new(HeldAxisHeading::new(
-            fused,
-            held,
-            ctx.earth,
-            ctx.biases.gyro,
-            ctx.biases.accel,
-        ))
+        Box::new(HeldAxisHeading::new(fused, held, ctx.earth, ctx.biases))
     }
 
     /// The values the filter cannot take.

@@ -136,6 +136,11 @@ impl Solver for Traditional {
     }
 
     fn solve(&self) -> Option<Estimate> {
+        let estimate = self.solve_own()?;
+        Some(with_bias_share(estimate, &self.earth, &self.biases))
+    }
+
+    fn solve_own(&self) -> Option<Estimate> {
         let epoch = self.latest?;
         if epoch.t < self.start_s {
             return None;
@@ -151,12 +156,11 @@ impl Solver for Traditional {
             oa
         };
         let c = triad(&self.reference(t1), &self.reference(t2), &o1, &o2)?;
-        let estimate = estimate_from(
+        Some(estimate_from(
             &self.earth,
             &epoch,
             &c,
             noise_floor(&self.earth, &self.noise, epoch.t),
-        );
-        Some(with_bias_share(estimate, &self.earth, &self.biases))
+        ))
     }
 }
