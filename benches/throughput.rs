@@ -2,10 +2,10 @@
 //!
 //! 1. Offline samples per second per method on one thread (`Aligner::push`, one estimate every
 //!    0.5 s of data as the attitude CSV needs), and for the identification methods through the
-//!    daemon's own pipeline (`alignd::pipeline`, without IPC) with `parallel_axes`: a thread per
-//!    stage and the three per-axis identifications on three workers (checked bit-identical to
-//!    the one-thread run); and on one thread with an estimate for every sample, as `alignd`
-//!    answers.
+//!    daemon's own pipeline (`alignd::pipeline`, without IPC) with `parallel_axes`, fed one
+//!    backlog, which goes straight on on the calling thread (`"threads": 1`; checked
+//!    bit-identical to the one-thread run); and on one thread with an estimate for every
+//!    sample, as `alignd` answers.
 //! 2. The whole `sins-align align` process on a 1-hour 200 Hz file (720 000 samples, CSV
 //!    written by `sins-align simulate`), wall time: one and two threads, with and without the
 //!    attitude CSV, alternating, the median of several rounds.
@@ -89,16 +89,16 @@ fn main() -> anyhow::Result<()> {
             "samples_per_s": each,
         }));
         if options.build()?.axes.is_some() {
-            let (four, last_parallel) =
+            let (pipelined, last_parallel) =
                 median_rate(repeats, n, || parallel_pipeline(&options, &samples))?;
             if last_parallel != last {
-                bail!("{name}: the worker-thread estimate differs from the one-thread one");
+                bail!("{name}: the pipeline's estimate differs from the one-thread one");
             }
             println!(
                 "{name:>5}  pipeline with parallel axes, one backlog (straight on): {:>6.2} M samples/s",
-                four / 1e6
+                pipelined / 1e6
             );
-            offline.push(json!({"method": name, "threads": 3, "pipeline": "parallel_axes", "samples_per_s": four}));
+            offline.push(json!({"method": name, "threads": 1, "pipeline": "parallel_axes", "samples_per_s": pipelined}));
         }
     }
 

@@ -517,6 +517,30 @@ fn overload_with_a_stalled_and_a_killed_consumer_loses_nothing_inside_alignd() {
     stop(&dir, "overload", daemon);
 }
 
+/// `--parallel-axes` notifies `P/attitude` once per batch: at maximum speed (a backlog, taken in
+/// batches) every answer still reaches the replay's event-mode subscriber, and every answer's
+/// latency is recorded, at its notification (the status's count equals the answers).
+#[test]
+fn parallel_axes_at_maximum_speed_answer_and_time_every_sample() {
+    let _turn = serial();
+    const N: u64 = 12_000;
+    let dir = TempDir::new("batched");
+    let prefix = unique_prefix("batched");
+    let daemon = alignd(&dir, &prefix, "batched", &["--parallel-axes"]);
+    let mut play = replay(&dir, &prefix, "batched", "60", "max", &[]);
+    let summary = replay_ok(&dir, "batched", &mut play);
+    assert!(
+        summary.contains(&format!("answered {N} of {N}")),
+        "{summary}"
+    );
+    let s = final_status(&prefix);
+    assert_accounting(&s);
+    for name in ["received", "accepted", "published", "latency_count"] {
+        assert_eq!(counter(&s, name), N, "{name}: {s:?}");
+    }
+    stop(&dir, "batched", daemon);
+}
+
 /// Whether this test runs as root (it can then drop to another user).
 fn is_root() -> bool {
     std::fs::read_to_string("/proc/self/status")

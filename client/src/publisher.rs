@@ -171,13 +171,27 @@ impl AttitudePublisher {
     /// use up a sequence number, so gaps subscribers see are transport losses only. A
     /// [`ClientError::Notify`] means the sample was sent (and numbered) but event-mode
     /// subscribers may see it only at their next wake-up.
-    pub fn publish(&mut self, mut sample: AttitudeSample) -> Result<u64, ClientError> {
+    pub fn publish(&mut self, sample: AttitudeSample) -> Result<u64, ClientError> {
+        let seq = self.send(sample)?;
+        self.notify()?;
+        Ok(seq)
+    }
+
+    /// Stamps `seq` and sends the sample as [`publish`](Self::publish) does, without notifying:
+    /// busy-polling subscribers see it at once, event-mode subscribers at the next
+    /// [`notify`](Self::notify) (or their next wake-up). For a batch of answers: send each,
+    /// notify once.
+    pub fn send(&mut self, mut sample: AttitudeSample) -> Result<u64, ClientError> {
         let seq = self.next_seq;
         sample.seq = seq;
         self.sender.send(sample)?;
         self.next_seq += 1;
-        self.sender.notify()?;
         Ok(seq)
+    }
+
+    /// Wakes the event-mode subscribers for everything sent so far.
+    pub fn notify(&self) -> Result<(), ClientError> {
+        self.sender.notify()
     }
 
     /// The service name, e.g. `sins-align/attitude`.

@@ -163,6 +163,11 @@ fn serve(config: Config) -> anyhow::Result<()> {
             text: alignment.site.name.clone(),
         },
         rate_hz: alignment.input.rate_hz.unwrap_or(0.0),
+        notify: if daemon.pipeline.parallel_axes {
+            publish::Notify::PerBatch
+        } else {
+            publish::Notify::EachAnswer
+        },
     };
     info!(
         prefix,

@@ -193,6 +193,11 @@ pub trait Sink {
     fn put(&mut self, msg: Output) -> anyhow::Result<()>;
     /// The pipeline's load, given before each [`Msg::Status`].
     fn load(&mut self, load: &Load);
+    /// The end of a batch (everything taken in one wake-up, or a full batch): what the sink
+    /// held back for it goes out now. Nothing by default.
+    fn flush(&mut self) -> anyhow::Result<()> {
+        Ok(())
+    }
     /// After the last output (not after a failed [`put`](Sink::put)).
     fn finish(self) -> anyhow::Result<()>;
 }
@@ -505,10 +510,13 @@ impl<K: Sink> Inlet for Inline<K> {
     }
 
     fn flush(&mut self) -> Result<(), Disconnected> {
-        match self.failure {
-            Some(_) => Err(Disconnected),
-            None => Ok(()),
+        if self.failure.is_some() {
+            return Err(Disconnected);
         }
+        self.sink.flush().map_err(|e| {
+            self.failure = Some(("publish", e));
+            Disconnected
+        })
     }
 }
 
@@ -531,6 +539,9 @@ pub struct Batched<K> {
     collecting: bool,
     /// Messages that went straight on since the last flush.
     streamed: usize,
+    /// Messages the ingest stage passed on since its last wake-up ended (its flush), however
+    /// many batches they made: the backlog it found.
+    taken: usize,
     /// Messages collected into the batch processed at the last flush.
     collected: usize,
     load: Load,
@@ -549,6 +560,7 @@ impl<K: Sink> Batched<K> {
             pending: Vec::with_capacity(capacity),
             collecting: false,
             streamed: 0,
+            taken: 0,
             collected: 0,
             load: Load::default(),
             failure: None,
@@ -575,9 +587,7 @@ impl<K: Sink> Batched<K> {
         let mut batch = std::mem::take(&mut self.pending);
         let n = batch.len();
         self.collected = n;
-        let [ingest, mechanisation, ..] = &mut self.load.stages;
-        ingest.took(n, n);
-        mechanisation.took(n, n);
+        self.load.stages[1].took(n, n);
         let alignment = |e| ("alignment", e);
         let mut mechanised = Vec::with_capacity(n);
         for msg in batch.drain(..) {
@@ -624,6 +634,36 @@ impl<K: Sink> Batched<K> {
         self.costs.fanned(n, now - start, now);
         Ok(())
     }
+
+    /// The end of a batch: the full one collected in [`send`](Inlet::send), or what the ingest
+    /// stage passed on in its wake-up ([`flush`](Inlet::flush)). Processes what was collected,
+    /// counts what went straight on, judges whether to collect the next messages, and flushes
+    /// the sink.
+    fn end_batch(&mut self) -> Result<(), Disconnected> {
+        if self.failure.is_some() {
+            return Err(Disconnected);
+        }
+        if !self.pending.is_empty() {
+            self.process().map_err(|failure| {
+                self.failure = Some(failure);
+                Disconnected
+            })?;
+        }
+        // What went straight on since the last batch counts as one inline batch.
+        let streamed = std::mem::take(&mut self.streamed);
+        if streamed > 0 {
+            for stage in &mut self.load.stages[1..] {
+                stage.took(streamed, streamed);
+            }
+        }
+        // How much was waiting: the messages of this wake-up, or of the batch it ended.
+        let backlog = streamed + std::mem::take(&mut self.collected);
+        self.collecting = self.costs.collect(backlog, Instant::now) && self.workers.start();
+        self.sink.flush().map_err(|e| {
+            self.failure = Some(("publish", e));
+            Disconnected
+        })
+    }
 }
 
 impl<K: Sink> Inlet for Batched<K> {
@@ -631,6 +671,7 @@ impl<K: Sink> Inlet for Batched<K> {
         if self.failure.is_some() {
             return Err(Disconnected);
         }
+        self.taken += 1;
         if !self.collecting {
             return self.straight_on(msg).map_err(|failure| {
                 self.failure = Some(failure);
@@ -645,32 +686,18 @@ impl<K: Sink> Inlet for Batched<K> {
             self.costs.trial_batch
         };
         if self.pending.len() >= limit {
-            self.flush()?;
+            self.end_batch()?;
         }
         Ok(())
     }
 
     fn flush(&mut self) -> Result<(), Disconnected> {
-        if self.failure.is_some() {
-            return Err(Disconnected);
+        self.end_batch()?;
+        // The wake-up has ended: what the ingest stage took in it is the backlog it found.
+        let taken = std::mem::take(&mut self.taken);
+        if taken > 0 {
+            self.load.stages[0].took(taken, taken);
         }
-        if !self.pending.is_empty() {
-            self.process().map_err(|failure| {
-                self.failure = Some(failure);
-                Disconnected
-            })?;
-        }
-        // What went straight on since the last flush (taken in one wake-up) counts as one
-        // inline batch.
-        let streamed = std::mem::take(&mut self.streamed);
-        if streamed > 0 {
-            for stage in &mut self.load.stages {
-                stage.took(streamed, streamed);
-            }
-        }
-        // How much was waiting: the messages of this wake-up, or of the batch it ended.
-        let backlog = streamed + std::mem::take(&mut self.collected);
-        self.collecting = self.costs.collect(backlog, Instant::now) && self.workers.start();
         Ok(())
     }
 }
@@ -1452,6 +1479,87 @@ mod tests {
         }
     }
 
+    /// What a sink saw, in order: an answer (by IMU seq) or the end of a batch.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    enum Seen {
+        Answer(u64),
+        Flush,
+    }
+
+    /// A sink that logs its answers and flushes.
+    struct Flushes<'a>(&'a mut Vec<Seen>);
+
+    impl Sink for Flushes<'_> {
+        fn put(&mut self, msg: Output) -> anyhow::Result<()> {
+            if let Msg::Sample(s) = msg {
+                self.0.push(Seen::Answer(s.id.seq));
+            }
+            Ok(())
+        }
+
+        fn load(&mut self, _: &Load) {}
+
+        fn flush(&mut self) -> anyhow::Result<()> {
+            self.0.push(Seen::Flush);
+            Ok(())
+        }
+
+        fn finish(self) -> anyhow::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// Every wake-up's batch ends with a flush of the sink after its last answer, in both modes
+    /// and whether the batch goes straight on or through the workers: what the publish stage
+    /// holds back for a batch (its notification) is never left waiting for the next one.
+    #[test]
+    fn every_batch_ends_with_a_flush_after_its_answers() {
+        let input = samples(2.0);
+        for (parallel_axes, per_wake_up) in [(false, 1), (false, 37), (true, 1), (true, 37)] {
+            let settings = Settings {
+                method: method("pkf", 1),
+                parallel_axes,
+                queue_capacity: 16,
+            };
+            let mut seen = Vec::new();
+            run(
+                &settings,
+                |tx| {
+                    for wake_up in input.chunks(per_wake_up) {
+                        for (id, sample) in wake_up {
+                            tx.send(Msg::Sample(Accepted {
+                                id: *id,
+                                sample: *sample,
+                            }))?;
+                        }
+                        tx.flush()?;
+                    }
+                    Ok(())
+                },
+                || Ok(Flushes(&mut seen)),
+            )
+            .unwrap();
+            let label = format!("parallel_axes={parallel_axes}, {per_wake_up} per wake-up");
+            // Each wake-up's answers, then its flush (a full batch may flush early, never late).
+            let mut answered = 0;
+            for wake_up in input.chunks(per_wake_up) {
+                let last = wake_up.last().unwrap().0.seq;
+                let at = seen
+                    .iter()
+                    .position(|s| *s == Seen::Answer(last))
+                    .unwrap_or_else(|| panic!("{label}: no answer to {last}"));
+                assert_eq!(
+                    seen.get(at + 1),
+                    Some(&Seen::Flush),
+                    "{label}: after {last}"
+                );
+                answered += wake_up.len();
+            }
+            let answers = seen.iter().filter(|s| matches!(s, Seen::Answer(_))).count();
+            assert_eq!(answers, answered, "{label}");
+        }
+    }
+
     #[test]
     fn axes_on_the_workers_are_bit_identical_to_inline_axes() {
         let m = method("pkf", 1);
@@ -1539,6 +1647,31 @@ mod tests {
             assert_eq!(answer.id, input[k].0, "answers in input order");
             assert_eq!(&answer.estimate, want, "sample {k} differs");
         }
+    }
+
+    /// A wake-up that finds more than a batch's capacity waiting is taken in full batches, and the
+    /// ingest stage's load shows the whole backlog it found, not the last batch.
+    #[test]
+    fn a_backlog_larger_than_a_batch_shows_whole_at_ingest() {
+        let m = method(sins_align::DEFAULT_METHOD, 1);
+        let input = samples(3.0);
+        let mut outputs = Vec::new();
+        let mut b = Batched::new(&m, 64, Collect(&mut outputs)).unwrap();
+        b.costs.straight_ns = f64::INFINITY;
+        b.collecting = b.workers.start();
+        for (id, sample) in &input[..500] {
+            b.send(Msg::Sample(Accepted {
+                id: *id,
+                sample: *sample,
+            }))
+            .unwrap();
+        }
+        b.flush().unwrap();
+        let [ingest, mechanisation, ..] = b.load.stages;
+        assert_eq!((ingest.queue, ingest.batch), (500, 500));
+        // 7 full batches of 64, then the wake-up's last 52.
+        assert_eq!(mechanisation.batch_peak, 64);
+        assert_eq!(mechanisation.batch, 500 - 7 * 64);
     }
 
     #[test]

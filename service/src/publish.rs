@@ -20,7 +20,7 @@ use sins_align::io::AtomicFile;
 use sins_align::lifecycle::{AlignedRule, Lifecycle};
 use sins_align_client::{
     create_node, monotonic_ns, AlignState, AlignStatus, AttitudePublisher, AttitudeSample,
-    ClientError, StatusPublisher,
+    StatusPublisher,
 };
 use tracing::{error, info, warn};
 
@@ -100,7 +100,7 @@ pub struct Stats {
     pub published: u64,
     /// Attitude samples that could not be sent.
     pub dropped: u64,
-    /// IMU `send_ns` → attitude published, ns.
+    /// IMU `send_ns` → attitude published and its event-mode subscribers notified, ns.
     latency: Histogram<u64>,
 }
 
@@ -216,6 +216,8 @@ pub struct Settings {
     pub site: Site,
     /// Nominal IMU rate, Hz, for the recording header.
     pub rate_hz: f64,
+    /// When event-mode subscribers are woken.
+    pub notify: Notify,
 }
 
 /// An open attitude recording.
@@ -246,8 +248,9 @@ impl Recorder {
 
 /// The publish stage: answers each solved sample on `P/attitude`, publishes a `P/status` per
 /// counter snapshot, records; [`finish`](Sink::finish) publishes a final status and closes the
-/// recording. Opened on the thread that feeds it (the ports are `!Send`): the ingest thread by
-/// default, its own thread with `--parallel-axes`.
+/// recording. Opened on the thread that feeds it, the ingest thread (the ports are `!Send`).
+/// Event-mode subscribers are woken as [`Notify`] says: after every answer by default, once per
+/// batch with `--parallel-axes`.
 pub struct Publish {
     attitude: AttitudePublisher,
     status: StatusPublisher,
@@ -257,6 +260,8 @@ pub struct Publish {
     counters: Counters,
     load: Load,
     send_failing: bool,
+    notify: Notify,
+    held: Held,
     /// The ports' node; dropped after them.
     _node: iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
 }
@@ -304,6 +309,8 @@ impl Publish {
             counters: Counters::default(),
             load: Load::default(),
             send_failing: false,
+            notify: settings.notify,
+            held: Held::default(),
             _node: node,
         })
     }
@@ -311,13 +318,8 @@ impl Publish {
     fn answer(&mut self, solved: &Solved) {
         let answer = self.answerer.answer(solved);
         let seq = self.stats.published;
-        let sent = match self.attitude.publish(answer) {
+        let sent = match self.attitude.send(answer) {
             Ok(_) => true,
-            // Sent and numbered; event-mode subscribers wake at their next sample.
-            Err(e @ ClientError::Notify { .. }) => {
-                warn!("{}", with_causes(&e));
-                true
-            }
             Err(e) => {
                 if !self.send_failing {
                     error!(
@@ -335,8 +337,18 @@ impl Publish {
             return;
         }
         self.stats.published += 1;
-        self.stats
-            .record_latency(answer.imu_send_ns, monotonic_ns());
+        match self.notify {
+            Notify::EachAnswer => {
+                self.wake_subscribers();
+                self.stats
+                    .record_latency(answer.imu_send_ns, monotonic_ns());
+            }
+            Notify::PerBatch => {
+                if self.held.hold(answer.imu_send_ns, monotonic_ns()) {
+                    self.release();
+                }
+            }
+        }
         if let Some(r) = &mut self.recorder {
             if let Err(e) = r
                 .writer
@@ -350,6 +362,66 @@ impl Publish {
                 self.recorder = None;
             }
         }
+    }
+
+    /// Notifies `P/attitude`'s event-mode subscribers. A failed notification is logged: the
+    /// samples were sent (and numbered), and those subscribers see them at their next wake-up.
+    fn wake_subscribers(&self) {
+        if let Err(e) = self.attitude.notify() {
+            warn!("{}", with_causes(&e));
+        }
+    }
+
+    /// Notifies for the held answers and records their latencies at this moment, the one at
+    /// which event-mode subscribers see them.
+    fn release(&mut self) {
+        if self.held.send_ns.is_empty() {
+            return;
+        }
+        self.wake_subscribers();
+        let now = monotonic_ns();
+        for send_ns in self.held.send_ns.drain(..) {
+            self.stats.record_latency(send_ns, now);
+        }
+    }
+}
+
+/// When `P/attitude`'s event-mode subscribers are woken. Busy-polling subscribers see every
+/// answer as it is sent either way, and the answers are the same.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Notify {
+    /// After every answer (the default pipeline): the lowest latency for each sample.
+    EachAnswer,
+    /// Once per batch (`--parallel-axes`): at the end of each batch the pipeline takes in one
+    /// wake-up ([`Sink::flush`]) and whenever the oldest answer held has waited
+    /// [`HOLD_AT_MOST_NS`]. A paced stream's batch is its one sample, so it is notified at
+    /// once; a backlog pays one notification (a system call, and a wake-up of each
+    /// subscriber) per batch instead of per sample.
+    PerBatch,
+}
+
+/// Longest an answer waits for its notification under [`Notify::PerBatch`], ns: short
+/// against the 5 ms of one sample at 200 Hz, long against the µs a sample of a backlog takes.
+pub const HOLD_AT_MOST_NS: u64 = 100_000;
+
+/// Answers sent and not yet notified ([`Notify::PerBatch`]).
+#[derive(Debug, Default)]
+struct Held {
+    /// The IMU `send_ns` of each, for the latency histogram when they are notified.
+    send_ns: Vec<u64>,
+    /// When the first of them was sent, `CLOCK_MONOTONIC` ns.
+    since_ns: u64,
+}
+
+impl Held {
+    /// Holds one answer sent at `now_ns`; true when the held answers are due for their
+    /// notification.
+    fn hold(&mut self, send_ns: u64, now_ns: u64) -> bool {
+        if self.send_ns.is_empty() {
+            self.since_ns = now_ns;
+        }
+        self.send_ns.push(send_ns);
+        now_ns.saturating_sub(self.since_ns) >= HOLD_AT_MOST_NS
     }
 }
 
@@ -382,7 +454,13 @@ impl Sink for Publish {
         self.load = *load;
     }
 
-    fn finish(self) -> anyhow::Result<()> {
+    fn flush(&mut self) -> anyhow::Result<()> {
+        self.release();
+        Ok(())
+    }
+
+    fn finish(mut self) -> anyhow::Result<()> {
+        self.release();
         let last = self
             .stats
             .status(&self.counters, &self.answerer, &self.load);
@@ -419,6 +497,22 @@ mod tests {
     use sins_align::attitude::euler_to_dcm;
     use sins_align::lifecycle::AlignedPolicy;
     use sins_align::{AlignmentConfig, Estimate};
+
+    /// Held answers are due for their notification once the first of them has waited
+    /// [`HOLD_AT_MOST_NS`], however many came since; the next one held starts a new wait.
+    #[test]
+    fn held_answers_are_due_after_the_longest_wait() {
+        let mut held = Held::default();
+        let t0 = 1_000_000_000;
+        assert!(!held.hold(1, t0));
+        assert!(!held.hold(2, t0 + HOLD_AT_MOST_NS - 1));
+        assert!(held.hold(3, t0 + HOLD_AT_MOST_NS));
+        assert_eq!(held.send_ns, [1, 2, 3]);
+        held.send_ns.clear();
+        // A first answer long after the last release waits again from its own time.
+        assert!(!held.hold(4, t0 + 10 * HOLD_AT_MOST_NS));
+        assert!(held.hold(5, t0 + 11 * HOLD_AT_MOST_NS));
+    }
 
     /// `policy` at 34° N with the default sensor and method.
     fn rule(policy: AlignedPolicy) -> AlignedRule {
