@@ -3,7 +3,7 @@
 //! 1. Offline samples per second per method on one thread (`Aligner::push`, one estimate every
 //!    0.5 s of data as the attitude CSV needs), and for the identification methods through the
 //!    daemon's own pipeline (`alignd::pipeline`, without IPC) with `parallel_axes`, fed one
-//!    backlog, which goes straight on on the calling thread (`"threads": 1`; checked
+//!    backlog, which goes straight on on one thread (`"threads": 1`; checked
 //!    bit-identical to the one-thread run); and on one thread with an estimate for every
 //!    sample, as `alignd` answers.
 //! 2. The whole `sins-align align` process on a 1-hour 200 Hz file (720 000 samples, CSV

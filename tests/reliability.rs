@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 use common::{binary, latest_status, read_log, serial, status, unique_prefix, Proc, TempDir};
 use sins_align::io::recording::read_attitude_recording;
 use sins_align::lifecycle::AlignState;
+use sins_align_client::{AttitudeSubscriber, WaitMode};
 
 const STARTUP: Duration = Duration::from_secs(20);
 const RUN: Duration = Duration::from_secs(120);
@@ -517,22 +518,53 @@ fn overload_with_a_stalled_and_a_killed_consumer_loses_nothing_inside_alignd() {
     stop(&dir, "overload", daemon);
 }
 
-/// `--parallel-axes` notifies `P/attitude` once per batch: at maximum speed (a backlog, taken in
-/// batches) every answer still reaches the replay's event-mode subscriber, and every answer's
-/// latency is recorded, at its notification (the status's count equals the answers).
+/// `--parallel-axes` notifies `P/attitude` once per wake-up's batch: at maximum speed (a backlog
+/// per wake-up) every answer still reaches the event-mode subscribers, the last one included, and
+/// every answer's latency is recorded, at its notification (the status's count equals the
+/// answers). The consumer here waits for notifications only (30 s per wait, no polling), so an
+/// answer never notified would end its wait without the last answer. (That each batch's end
+/// flushes the sink is tested in `alignd::pipeline`; a status notifies what is held too, so
+/// here a missed flush would only delay the last answers by up to the 1 s status interval.)
 #[test]
-fn parallel_axes_at_maximum_speed_answer_and_time_every_sample() {
+fn parallel_axes_at_maximum_speed_answer_notify_and_time_every_sample() {
     let _turn = serial();
     const N: u64 = 12_000;
     let dir = TempDir::new("batched");
     let prefix = unique_prefix("batched");
     let daemon = alignd(&dir, &prefix, "batched", &["--parallel-axes"]);
+    let (ready_tx, ready) = std::sync::mpsc::channel();
+    let consumer = {
+        let prefix = prefix.clone();
+        thread::spawn(move || {
+            let mut answers = AttitudeSubscriber::open(&prefix, WaitMode::Event).unwrap();
+            ready_tx.send(()).unwrap();
+            let mut received = 0;
+            let mut last = None;
+            while let Some(answer) = answers.recv_timeout(Duration::from_secs(30)).unwrap() {
+                received += 1;
+                last = Some(answer.imu_seq);
+                if answer.imu_seq == N - 1 {
+                    break;
+                }
+            }
+            (received, answers.lost(), last)
+        })
+    };
+    ready.recv().unwrap();
     let mut play = replay(&dir, &prefix, "batched", "60", "max", &[]);
     let summary = replay_ok(&dir, "batched", &mut play);
     assert!(
         summary.contains(&format!("answered {N} of {N}")),
         "{summary}"
     );
+    let (received, lost, last) = consumer.join().unwrap();
+    assert_eq!(
+        last,
+        Some(N - 1),
+        "the last answer reached the event-mode consumer"
+    );
+    // A consumer descheduled for long may lose its oldest answers (safe overflow); it counts them.
+    assert_eq!(received + lost, N, "{received} received, {lost} lost");
     let s = final_status(&prefix);
     assert_accounting(&s);
     for name in ["received", "accepted", "published", "latency_count"] {

@@ -23,8 +23,10 @@
 //!   opened as it is when it can work (each port's `qos_mismatches()` lists what it lacks, for
 //!   a warning) and refused with [`ClientError::IncompatibleService`] when it cannot.
 //! * **Ports** follow iceoryx2's examples: a publisher sends, then notifies the same-named event
-//!   service; a subscriber in [`WaitMode::Event`] sleeps in a WaitSet attached to that event's
-//!   listener, or spins on `receive()` in [`WaitMode::BusyPoll`] for the lowest latency.
+//!   service (`alignd --parallel-axes` sends a batch of answers, then notifies once); a
+//!   subscriber in [`WaitMode::Event`] sleeps in a WaitSet attached to that event's listener and,
+//!   once woken, takes every sample waiting, or spins on `receive()` in [`WaitMode::BusyPoll`]
+//!   for the lowest latency.
 //!   All ports use `ipc::Service` and are therefore `!Send`: create them on the thread that uses
 //!   them.
 //! * **iceoryx2's configuration** is looked up once, quietly ([`iceoryx2_config`]): no process

@@ -1,4 +1,5 @@
-//! Publishers: send a sample, then notify the same-named event service.
+//! Publishers: send a sample, then notify the same-named event service (or, for a batch of
+//! attitude answers, send each and notify once).
 
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};

@@ -6,7 +6,9 @@
 //! them in one table.
 //!
 //! Each pub/sub service has an event service of the same name with as many notifiers as it has
-//! publishers and as many listeners as it has subscribers; a publisher sends, then notifies.
+//! publishers and as many listeners as it has subscribers; a publisher sends, then notifies (one
+//! notification may stand for several samples: a subscriber takes every sample waiting when it
+//! wakes).
 //!
 //! Every side (daemon, replay, client, tests) calls the same `open_or_create_*` helper with these
 //! constants, so whichever of them starts first creates the service with the right QoS. A

@@ -339,7 +339,8 @@ impl Default for AttitudeSample {
 /// Daemon health and counters, published by `alignd` on `P/status` about once per second.
 ///
 /// iceoryx2 type name `"sins_align::AlignStatus"`, 256 bytes, alignment 8. Counters count since
-/// the daemon started; latency is IMU `send_ns` → attitude publish on the daemon's clock.
+/// the daemon started; latency is IMU `send_ns` → the attitude answer published and its
+/// event-mode subscribers notified, on the daemon's clock.
 ///
 /// `publish_ns` tells a reader how old a status is (`monotonic_ns() - publish_ns`, the same
 /// clock in every process): with history 1 on `P/status`, the first status a subscriber gets
@@ -378,9 +379,10 @@ impl Default for AttitudeSample {
 ///
 /// The load arrays are indexed by stage, in the order of [`PIPELINE_STAGES`]: ingest,
 /// mechanisation, axes, solve, publish. Run to completion per sample (alignd's default), every
-/// batch is 1; with `--parallel-axes` a batch is what waited in `P/imu` at one wake-up, so a
-/// batch (or peak) that grows towards the configured `queue_capacity` means the daemon is
-/// falling behind its input.
+/// batch is 1; with `--parallel-axes` a batch is what waited in `P/imu` at one wake-up (at most
+/// the configured `queue_capacity` for the stages after ingest; the ingest stage's figure is the
+/// whole wake-up's), so a batch (or peak) that grows means the daemon is falling behind its
+/// input.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("sins_align::AlignStatus")]
 #[repr(C)]

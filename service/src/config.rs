@@ -55,7 +55,7 @@ pub struct ServiceConfig {
 pub struct PipelineConfig {
     /// Most messages in one batch (--parallel-axes); the rest waits in P/imu for the next batch, nothing is dropped inside alignd.
     pub queue_capacity: usize,
-    /// Run to completion per batch (--parallel-axes): the axes of a backlog on two worker threads, a paced stream inline (bit-identical results).
+    /// Run to completion per batch (--parallel-axes): P/attitude notified once per batch, the axes of a backlog on two worker threads when that pays, a paced stream inline (bit-identical results).
     pub parallel_axes: bool,
     /// Spin on P/imu instead of sleeping until notified (--busy-poll): lowest latency, one core at 100 %.
     pub busy_poll: bool,

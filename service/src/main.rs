@@ -57,7 +57,8 @@ struct RunArgs {
     /// Service prefix P: P/imu, P/attitude, P/status, P/control.
     #[arg(long, value_name = "P", value_parser = sins_align_client::parse_prefix)]
     service_prefix: Option<String>,
-    /// Take what waits in P/imu as one batch; a backlog's axes run on two worker threads.
+    /// Take what waits in P/imu as one batch, notify P/attitude once per batch; a backlog's axes
+    /// run on two worker threads when that pays.
     #[arg(long)]
     parallel_axes: bool,
     /// Spin on P/imu instead of sleeping until notified: lowest latency, one core at 100 %.

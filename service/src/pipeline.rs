@@ -162,7 +162,8 @@ impl Method {
 pub struct Settings {
     /// The method.
     pub method: Method,
-    /// Run to completion per batch, a backlog's axes spread over two workers.
+    /// Run to completion per batch, a backlog's axes spread over two workers when that pays, the
+    /// sink flushed at the end of every batch.
     pub parallel_axes: bool,
     /// Most messages in one batch (at least 1).
     pub queue_capacity: usize,
@@ -534,15 +535,15 @@ pub struct Batched<K> {
     sink: K,
     capacity: usize,
     pending: Vec<Input>,
-    /// Whether messages are collected into `pending` (as [`FanOutCosts`] judged at the last
-    /// flush) or go straight on, one by one.
+    /// Whether messages are collected into `pending` (as [`FanOutCosts`] judged at the end of
+    /// the last batch) or go straight on, one by one.
     collecting: bool,
-    /// Messages that went straight on since the last flush.
+    /// Messages that went straight on since the end of the last batch.
     streamed: usize,
     /// Messages the ingest stage passed on since its last wake-up ended (its flush), however
     /// many batches they made: the backlog it found.
     taken: usize,
-    /// Messages collected into the batch processed at the last flush.
+    /// Messages collected into the batch processed at the end of the last batch.
     collected: usize,
     load: Load,
     /// As [`Inline::failure`].
@@ -1509,9 +1510,39 @@ mod tests {
         }
     }
 
-    /// Every wake-up's batch ends with a flush of the sink after its last answer, in both modes
-    /// and whether the batch goes straight on or through the workers: what the publish stage
-    /// holds back for a batch (its notification) is never left waiting for the next one.
+    /// Checks that `seen` has every answer to `input` once and a flush right after the answer
+    /// ending each batch: every `batch`-th message of a wake-up of `per_wake_up`, and its last.
+    fn assert_flushed_per_batch(
+        seen: &[Seen],
+        input: &[(SampleId, ImuSample)],
+        per_wake_up: usize,
+        batch: usize,
+        label: &str,
+    ) {
+        for wake_up in input.chunks(per_wake_up) {
+            for (k, (id, _)) in wake_up.iter().enumerate() {
+                let at = seen
+                    .iter()
+                    .position(|s| *s == Seen::Answer(id.seq))
+                    .unwrap_or_else(|| panic!("{label}: no answer to {}", id.seq));
+                let ends_batch = (k + 1) % batch == 0 || k + 1 == wake_up.len();
+                if ends_batch {
+                    assert_eq!(
+                        seen.get(at + 1),
+                        Some(&Seen::Flush),
+                        "{label}: after {}",
+                        id.seq
+                    );
+                }
+            }
+        }
+        let answers = seen.iter().filter(|s| matches!(s, Seen::Answer(_))).count();
+        assert_eq!(answers, input.len(), "{label}");
+    }
+
+    /// Every wake-up's messages end with a flush of the sink after their last answer, in both
+    /// modes (here straight on: batches are tried only [`MIN_TRIAL_GAP`] into a run): what the
+    /// publish stage holds back for a batch (its notification) never waits for the next one.
     #[test]
     fn every_batch_ends_with_a_flush_after_its_answers() {
         let input = samples(2.0);
@@ -1540,23 +1571,7 @@ mod tests {
             )
             .unwrap();
             let label = format!("parallel_axes={parallel_axes}, {per_wake_up} per wake-up");
-            // Each wake-up's answers, then its flush (a full batch may flush early, never late).
-            let mut answered = 0;
-            for wake_up in input.chunks(per_wake_up) {
-                let last = wake_up.last().unwrap().0.seq;
-                let at = seen
-                    .iter()
-                    .position(|s| *s == Seen::Answer(last))
-                    .unwrap_or_else(|| panic!("{label}: no answer to {last}"));
-                assert_eq!(
-                    seen.get(at + 1),
-                    Some(&Seen::Flush),
-                    "{label}: after {last}"
-                );
-                answered += wake_up.len();
-            }
-            let answers = seen.iter().filter(|s| matches!(s, Seen::Answer(_))).count();
-            assert_eq!(answers, answered, "{label}");
+            assert_flushed_per_batch(&seen, &input, per_wake_up, per_wake_up, &label);
         }
     }
 
@@ -1647,6 +1662,32 @@ mod tests {
             assert_eq!(answer.id, input[k].0, "answers in input order");
             assert_eq!(&answer.estimate, want, "sample {k} differs");
         }
+    }
+
+    /// Batches collected and spread over the workers flush the sink after each full batch (the
+    /// capacity's 16) and at the end of each wake-up (37 messages: 16 + 16 + 5).
+    #[test]
+    fn batches_on_the_workers_flush_after_each_batch() {
+        let m = method(sins_align::DEFAULT_METHOD, 1);
+        let input = samples(3.0);
+        let mut seen = Vec::new();
+        let mut b = Batched::new(&m, 16, Flushes(&mut seen)).unwrap();
+        b.costs.straight_ns = f64::INFINITY;
+        b.collecting = b.workers.start();
+        for wake_up in input.chunks(37) {
+            for (id, sample) in wake_up {
+                b.send(Msg::Sample(Accepted {
+                    id: *id,
+                    sample: *sample,
+                }))
+                .unwrap();
+            }
+            b.flush().unwrap();
+            assert!(b.collecting, "batches stopped");
+        }
+        assert!(b.costs.batched_ns.is_finite(), "no batch was spread");
+        drop(b);
+        assert_flushed_per_batch(&seen, &input, 37, 16, "on the workers");
     }
 
     /// A wake-up that finds more than a batch's capacity waiting is taken in full batches, and the

@@ -392,16 +392,20 @@ impl Publish {
 pub enum Notify {
     /// After every answer (the default pipeline): the lowest latency for each sample.
     EachAnswer,
-    /// Once per batch (`--parallel-axes`): at the end of each batch the pipeline takes in one
-    /// wake-up ([`Sink::flush`]) and whenever the oldest answer held has waited
-    /// [`HOLD_AT_MOST_NS`]. A paced stream's batch is its one sample, so it is notified at
-    /// once; a backlog pays one notification (a system call, and a wake-up of each
-    /// subscriber) per batch instead of per sample.
+    /// Once per batch (`--parallel-axes`): at the end of each batch ([`Sink::flush`]: a full
+    /// batch, or the end of the ingest stage's wake-up), before a status or a restart, and when
+    /// an answer is sent once the oldest answer held has waited [`HOLD_AT_MOST_NS`]. A paced
+    /// stream's batch is its one sample, notified when the ingest stage has found nothing more
+    /// waiting; a backlog pays one notification (a system call, and a wake-up of each
+    /// subscriber) per batch instead of per sample. Samples the ingest stage rejects produce no
+    /// answer, so within a wake-up's run of rejected samples the answers before it wait for the
+    /// next answer or the wake-up's end (at most the 50 ms between its restart checks).
     PerBatch,
 }
 
-/// Longest an answer waits for its notification under [`Notify::PerBatch`], ns: short
-/// against the 5 ms of one sample at 200 Hz, long against the µs a sample of a backlog takes.
+/// How long the oldest held answer waits under [`Notify::PerBatch`] before the next answer
+/// sent releases them all, ns: short against the 5 ms of one sample at 200 Hz, long against
+/// the µs a sample of a backlog takes.
 pub const HOLD_AT_MOST_NS: u64 = 100_000;
 
 /// Answers sent and not yet notified ([`Notify::PerBatch`]).
@@ -430,6 +434,7 @@ impl Sink for Publish {
         match msg {
             Msg::Sample(solved) => self.answer(&solved),
             Msg::Restart(cause) => {
+                self.release();
                 self.answerer.restart(cause);
                 info!(
                     ?cause,
@@ -438,6 +443,8 @@ impl Sink for Publish {
                 );
             }
             Msg::Status(c) => {
+                // Every answer it counts as published is notified, its latency recorded.
+                self.release();
                 self.counters = c;
                 let status = self
                     .stats

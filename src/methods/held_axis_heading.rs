@@ -191,6 +191,43 @@ mod tests {
         }
     }
 
+    /// A solver with a fixed own estimate.
+    struct Fixed(Estimate);
+
+    impl Solver for Fixed {
+        fn name(&self) -> &'static str {
+            "fixed"
+        }
+        fn observe(&mut self, _: &Epoch, _: Option<&[AxisSnapshot; 3]>) {}
+        fn solve(&self) -> Option<Estimate> {
+            unreachable!("the held-axis heading combines own estimates")
+        }
+        fn solve_own(&self) -> Option<Estimate> {
+            Some(self.0)
+        }
+    }
+
+    /// The bias specification's share is added once, at the answer's attitude: while the held
+    /// heading's trend is refused the answer is the fused own estimate with that share, and
+    /// `solve_own` is the fused own estimate itself.
+    #[test]
+    fn the_bias_share_is_added_once() {
+        use crate::config::AlignmentConfig;
+        let ctx = AlignmentConfig::at(34.0, 0.0).context().unwrap();
+        let own = estimate(0.3, 0.2, 1e-3, 4e-5);
+        let held = MooredHeading::new(Box::new(Fixed(estimate(0.31, 0.2, 1e-3, 2e-5))), &ctx, 0.5);
+        let h = HeldAxisHeading::new(Box::new(Fixed(own)), held, ctx.earth, ctx.biases);
+        assert_eq!(h.solve_own(), Some(own));
+        let answer = h.solve().unwrap();
+        let bias =
+            crate::limit::bias_sigma(&ctx.earth, ctx.biases.gyro, ctx.biases.accel, &own.c_b_to_n);
+        for i in 0..3 {
+            let want = (own.sigma[i].powi(2) + bias[i].powi(2)).sqrt();
+            assert!((answer.sigma[i] - want).abs() < 1e-15 * want, "angle {i}");
+        }
+        assert_eq!(answer.c_b_to_n, own.c_b_to_n);
+    }
+
     /// Across ±π the headings combine along the short way.
     #[test]
     fn headings_either_side_of_pi_combine_the_short_way() {

@@ -76,8 +76,10 @@ pub trait Solver: Send {
     /// Solves the attitude at the latest epoch; `None` before the start time or if degenerate.
     fn solve(&self) -> Option<Estimate>;
     /// [`solve`](Solver::solve)'s estimate with its own σ alone: without the bias specification's
-    /// share ([`with_bias_share`]), for a solver that weighs answers by their own σ and adds
-    /// that share once.
+    /// share (eq. 24 at the estimate's attitude, root-sum-squared into every method's σ), for a
+    /// solver that weighs answers by their own σ and adds that share once. `solve` is this with
+    /// the share added, except that a solver which turns its inner answer (the moored heading)
+    /// adds it at the attitude before the turn: the same to first order in the turn.
     fn solve_own(&self) -> Option<Estimate>;
 }
 
