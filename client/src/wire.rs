@@ -235,7 +235,8 @@ pub struct AttitudeSample {
     /// [`AlignState`] as `u32`; read it with [`AttitudeSample::state`].
     pub state: u32,
     /// Own sequence number: 0 for the first published sample, then +1 per sample
-    /// (stamped by [`AttitudePublisher::publish`](crate::AttitudePublisher::publish)).
+    /// (stamped by [`AttitudePublisher::send`](crate::AttitudePublisher::send), which
+    /// [`publish`](crate::AttitudePublisher::publish) calls).
     pub seq: u64,
     /// `seq` of the IMU sample this estimate answers.
     pub imu_seq: u64,

@@ -514,11 +514,17 @@ impl<K: Sink> Inlet for Inline<K> {
         if self.failure.is_some() {
             return Err(Disconnected);
         }
-        self.sink.flush().map_err(|e| {
-            self.failure = Some(("publish", e));
-            Disconnected
-        })
+        flush_sink(&mut self.sink, &mut self.failure)
     }
+}
+
+/// Flushes `sink` at the end of a batch; its error becomes the pipeline's `failure` (in the
+/// publish stage).
+fn flush_sink<K: Sink>(sink: &mut K, failure: &mut Option<Failure>) -> Result<(), Disconnected> {
+    sink.flush().map_err(|e| {
+        *failure = Some(("publish", e));
+        Disconnected
+    })
 }
 
 /// The `--parallel-axes` inlet. While batches do not pay for the workers ([`FanOutCosts`]),
@@ -660,10 +666,7 @@ impl<K: Sink> Batched<K> {
         // How much was waiting: the messages of this wake-up, or of the batch it ended.
         let backlog = streamed + std::mem::take(&mut self.collected);
         self.collecting = self.costs.collect(backlog, Instant::now) && self.workers.start();
-        self.sink.flush().map_err(|e| {
-            self.failure = Some(("publish", e));
-            Disconnected
-        })
+        flush_sink(&mut self.sink, &mut self.failure)
     }
 }
 

@@ -137,16 +137,16 @@ impl PkfConfig {
         if !(self.moored && self.held_axis_heading && ctx.biases.gyro > 0.0) {
             return fused;
         }
+        // TRIAD on the reconstructed velocities at t/2 and t: k = 1/2.
+        let Some(share) = drift_share(Weighing::Triad(FirstVector::Half), Domain::Velocity) else {
+            return fused;
+        };
         let held = Identified::new(
             self.held_identification(ctx),
             ctx.earth,
             ctx.biases,
             ctx.start_s,
         );
-        // TRIAD on the reconstructed velocities at t/2 and t: k = 1/2.
-        let Some(share) = drift_share(Weighing::Triad(FirstVector::Half), Domain::Velocity) else {
-            return fused;
-        };
         let held = MooredHeading::new(Box::new(held), ctx, share);
         Box::new(HeldAxisHeading::new(fused, held, ctx.earth, ctx.biases))
     }
